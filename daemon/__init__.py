@@ -1,0 +1,1 @@
+"""Orchestration: the flight daemon, its command line and its evaluations."""

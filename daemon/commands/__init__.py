@@ -1,0 +1,1 @@
+"""Sub-commands of ``helideck``; each module registers one (see ``daemon.cli``)."""

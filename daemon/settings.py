@@ -1,0 +1,74 @@
+"""Load ``config.toml`` once into typed, validated settings.
+
+Each layer owns the schema of its own tunables (the pad and cameras in
+``estimation``, the link in ``drivers``...); this module composes them and
+turns any validation failure into a :class:`ConfigError` naming the key.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from daemon.errors import ConfigError
+from estimation.camera import CameraModel
+from estimation.geometry import PadGeometry
+
+CONFIG_ENV = "HELIDECK_CONFIG"
+REPO_CONFIG = Path(__file__).resolve().parent.parent / "config.toml"
+
+
+class Settings(BaseModel):
+    """The whole configuration; unknown keys are errors, not silently ignored."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    pad: PadGeometry
+    cameras: dict[str, CameraModel]
+
+    def camera(self, name: str) -> CameraModel:
+        try:
+            return self.cameras[name]
+        except KeyError:
+            raise ConfigError(f"unknown camera profile {name!r}; configured: {', '.join(sorted(self.cameras))}") from None
+
+
+def default_config_path() -> Path:
+    """$HELIDECK_CONFIG, else ./config.toml, else the repository's own config.toml."""
+    env = os.environ.get(CONFIG_ENV)
+    if env:
+        return Path(env)
+    local = Path.cwd() / "config.toml"
+    return local if local.is_file() else REPO_CONFIG
+
+
+def format_validation_error(error: ValidationError, source: str) -> str:
+    """One line per problem: ``source: key 'a.b': message``."""
+    problems = []
+    for item in error.errors():
+        key = ".".join(str(part) for part in item["loc"]) or "<root>"
+        problems.append(f"{source}: key {key!r}: {item['msg']}")
+    return "; ".join(problems)
+
+
+def parse_settings(data: dict[str, Any], source: str = "config") -> Settings:
+    try:
+        return Settings.model_validate(data)
+    except ValidationError as error:
+        raise ConfigError(format_validation_error(error, source)) from None
+
+
+def load_settings(path: str | os.PathLike[str] | None = None) -> Settings:
+    config_path = Path(path) if path is not None else default_config_path()
+    try:
+        text = config_path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ConfigError(f"cannot read configuration {config_path}: {error.strerror or error}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{config_path}: not valid TOML: {error}") from None
+    return parse_settings(data, str(config_path))

@@ -1,0 +1,1 @@
+"""The web operator console and REST API (FastAPI, served inside the daemon)."""
