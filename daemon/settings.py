@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 from daemon.errors import ConfigError
 from estimation.camera import CameraModel
 from estimation.geometry import PadGeometry
+from web.settings import WebSettings
 
 CONFIG_ENV = "HELIDECK_CONFIG"
 REPO_CONFIG = Path(__file__).resolve().parent.parent / "config.toml"
@@ -28,6 +29,7 @@ class Settings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
     pad: PadGeometry
     cameras: dict[str, CameraModel]
+    web: WebSettings
 
     def camera(self, name: str) -> CameraModel:
         try:
