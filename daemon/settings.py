@@ -15,6 +15,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from daemon.errors import ConfigError
+from drivers.ardrone2.settings import DriverSettings
 from estimation.camera import CameraModel
 from estimation.geometry import PadGeometry
 from web.settings import WebSettings
@@ -29,6 +30,7 @@ class Settings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
     pad: PadGeometry
     cameras: dict[str, CameraModel]
+    driver: DriverSettings
     web: WebSettings
 
     def camera(self, name: str) -> CameraModel:

@@ -1,0 +1,37 @@
+"""The ``[driver]`` section of ``config.toml``: how to reach the drone and how often to talk to it."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class DriverPorts(BaseModel):
+    """The four AR.Drone 2.0 ports; tests and the simulator override them with free ephemeral ones."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    at: int = Field(5556, ge=1, le=65535, description="UDP, AT commands to the drone")
+    navdata: int = Field(5554, ge=1, le=65535, description="UDP, navdata from the drone")
+    video: int = Field(5555, ge=1, le=65535, description="TCP, PaVE/H.264")
+    control: int = Field(5559, ge=1, le=65535, description="TCP, configuration file")
+
+
+class DriverSettings(BaseModel):
+    """Link parameters of the AR.Drone 2.0 driver (SPEC §4)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    host: str = Field("192.168.1.1", min_length=1)
+    ports: DriverPorts = DriverPorts()
+    keepalive_hz: float = Field(30.0, ge=5.0, le=200.0, description="PCMD/REF resend rate; the drone's watchdog trips after 2 s of silence")
+    link_loss_timeout_s: float = Field(0.5, gt=0.0, le=10.0, description="no navdata for this long → LinkLost")
+    handshake_timeout_s: float = Field(5.0, gt=0.0, le=60.0, description="time allowed for the navdata handshake on connect")
+    handshake_retry_s: float = Field(0.25, gt=0.0, le=5.0, description="resend interval of the handshake's packets")
+    ack_timeout_s: float = Field(2.0, gt=0.0, le=30.0, description="time allowed for the drone's command-ack after a CONFIG")
+    control_timeout_s: float = Field(3.0, gt=0.0, le=60.0, description="time allowed to read the configuration on TCP 5559")
+    navdata_demo: bool = Field(True, description="TRUE: 15 Hz demo navdata; FALSE: full 200 Hz navdata with every option")
+    video_channel: int = Field(1, ge=0, le=1, description="0 front camera, 1 bottom camera")
+    session_id: str = Field("d2e081a3", pattern=r"^[0-9a-f]{8}$", description="CONFIG_IDS ids (8 hex digits, SDK multiconfig)")
+    user_id: str = Field("be27e2e4", pattern=r"^[0-9a-f]{8}$")
+    application_id: str = Field("d87f7e0c", pattern=r"^[0-9a-f]{8}$")
+    video_queue: int = Field(2, ge=1, le=64, description="decoded frames buffered per consumer; older ones are dropped")
+    navdata_queue: int = Field(8, ge=1, le=1024, description="navdata packets buffered per consumer; older ones are dropped")
+
