@@ -1,0 +1,110 @@
+"""The vision worker process: latest frame only, results carry capture time, restart on death."""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+
+import numpy as np
+import pytest
+
+from daemon.vision_worker import FrameMeta, VisionOutput, VisionWorker, VisionWorkerSettings, WorkerDied, WorkerStarted
+from tests.daemon.pipelines import green_disc_frame, make_centroid, make_exit_on_red
+
+SETTINGS = VisionWorkerSettings(max_width=640, max_height=360, restart_delay_s=0.05)
+
+
+async def next_output(worker: VisionWorker, timeout: float = 10.0) -> VisionOutput:
+    async def first() -> VisionOutput:
+        async for event in worker.events():
+            if isinstance(event, VisionOutput):
+                return event
+
+    return await asyncio.wait_for(first(), timeout)
+
+
+async def test_result_matches_frame_and_carries_capture_time() -> None:
+    async with VisionWorker(make_centroid, SETTINGS) as worker:
+        assert worker.pid is not None and worker.alive
+        loop = asyncio.get_running_loop()
+        for u, v in [(100, 80), (500, 300)]:
+            capture_t = loop.time()
+            worker.submit(green_disc_frame(u, v), FrameMeta(7, capture_t, 0.01, -0.02))
+            out = await next_output(worker)
+            assert out.error is None
+            assert out.meta == FrameMeta(7, capture_t, 0.01, -0.02)
+            assert abs(out.result.u - u) < 1.0 and abs(out.result.v - v) < 1.0
+            assert out.result.timestamp == capture_t
+            assert out.done_t >= capture_t and worker.last_latency_s == pytest.approx(out.done_t - capture_t)
+            assert out.jpeg is not None and out.jpeg[:2] == b"\xff\xd8"
+
+
+async def test_slow_worker_gets_latest_frame_never_a_backlog() -> None:
+    """Feed 30 frames while the worker needs 0.2 s each: it must skip to the newest, not queue."""
+    async with VisionWorker(functools.partial(make_centroid, 0.2), SETTINGS) as worker:
+        loop = asyncio.get_running_loop()
+        outputs: list[VisionOutput] = []
+
+        async def collect() -> None:
+            async for event in worker.events():
+                if isinstance(event, VisionOutput):
+                    outputs.append(event)
+
+        collector = asyncio.create_task(collect())
+        for number in range(30):
+            worker.submit(green_disc_frame(100 + 10 * number, 180), FrameMeta(number, loop.time(), 0.0, 0.0))
+            await asyncio.sleep(1 / 30)
+        await asyncio.sleep(0.6)
+        collector.cancel()
+        numbers = [o.meta.frame_number for o in outputs]
+        assert 2 <= len(numbers) <= 10, numbers  # ~1 s of frames at 0.2 s each, not 30
+        assert numbers == sorted(numbers) and numbers[-1] == 29  # the last frame fed is processed
+        assert worker.frames_skipped >= 30 - len(numbers) - 1
+        for out in outputs:  # each result belongs to the frame it claims
+            assert abs(out.result.u - (100 + 10 * out.meta.frame_number)) < 1.0
+
+
+async def test_killed_worker_is_restarted_and_keeps_working() -> None:
+    async with VisionWorker(make_centroid, SETTINGS) as worker:
+        first_pid = worker.pid
+        worker.kill()
+        events = []
+
+        async def until_started() -> None:
+            async for event in worker.events():
+                events.append(event)
+                if isinstance(event, WorkerStarted) and any(isinstance(e, WorkerDied) for e in events):
+                    return
+
+        await asyncio.wait_for(until_started(), 20)
+        died = [e for e in events if isinstance(e, WorkerDied)]
+        assert died and died[0].exitcode == -9
+        assert worker.restarts == 1 and worker.pid not in (None, first_pid)
+        worker.submit(green_disc_frame(320, 180), FrameMeta(1, asyncio.get_running_loop().time(), 0.0, 0.0))
+        out = await next_output(worker)
+        assert abs(out.result.u - 320) < 1.0
+
+
+async def test_worker_crashing_inside_the_pipeline_is_restarted() -> None:
+    async with VisionWorker(make_exit_on_red, SETTINGS) as worker:
+        red = np.zeros((360, 640, 3), np.uint8)
+        red[:, :, 2] = 255
+        worker.submit(red, FrameMeta(1, 0.0, 0.0, 0.0))
+
+        async def until(kind):
+            async for event in worker.events():
+                if isinstance(event, kind):
+                    return event
+
+        died = await asyncio.wait_for(until(WorkerDied), 10)
+        assert died.exitcode == 11
+        await asyncio.wait_for(until(WorkerStarted), 20)
+        worker.submit(green_disc_frame(200, 100), FrameMeta(2, 0.0, 0.0, 0.0))
+        out = await next_output(worker)
+        assert out.meta.frame_number == 2
+
+
+async def test_oversized_frame_is_refused_with_a_clear_error() -> None:
+    async with VisionWorker(make_centroid, SETTINGS) as worker:
+        with pytest.raises(ValueError, match="exceeds the vision slot"):
+            worker.submit(np.zeros((720, 1280, 3), np.uint8), FrameMeta(1, 0.0, 0.0, 0.0))
