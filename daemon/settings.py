@@ -14,9 +14,12 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, ValidationError
 
+from daemon.control.settings import ControlSettings, LandingSettings, PlannerSettings, SafetySettings
 from daemon.errors import ConfigError
 from drivers.ardrone2.settings import DriverSettings
+from estimation.baseline import BaselineSettings
 from estimation.camera import CameraModel
+from estimation.ekf import EkfSettings
 from estimation.geometry import PadGeometry
 from web.settings import WebSettings
 
@@ -32,6 +35,12 @@ class Settings(BaseModel):
     cameras: dict[str, CameraModel]
     driver: DriverSettings
     web: WebSettings
+    filter: BaselineSettings
+    ekf: EkfSettings
+    control: ControlSettings
+    planner: PlannerSettings
+    landing: LandingSettings
+    safety: SafetySettings
 
     def camera(self, name: str) -> CameraModel:
         try:

@@ -1,0 +1,308 @@
+"""Autonomous landing: a PX4 precision-landing style state machine.
+
+Unlike the thesis' planner it decides, every tick, whether it is still safe
+to continue, and says why whenever it changes its mind:
+
+- SEARCH: climb to the search height and fly a widening spiral (about the
+  pad's last estimated position, or open-loop when there is none) until the
+  pad has been seen in several consecutive fresh fixes.
+- HORIZONTAL_APPROACH: fly to above the pad at the current height (never
+  below the approach height), nose along the arrow.
+- DESCEND: lower the set-point only while centred within an acceptance radius
+  that widens with height; off-centre beyond a hold radius, hold height.
+- FINAL: below the final-approach height, wait until centred, still, and the
+  deck is near the top or bottom of its heave (|heave rate| small), then
+  commit: send land. After the commit nothing but the operator's stop changes it.
+- LANDED: the drone reports it is down (or the confirmation time passed).
+- GO_AROUND: target lost too long, estimate too uncertain or the drone left
+  the cone above the pad — climb, then approach again (or search).
+- ABORT: landing abandoned (operator, or battery low → land where we are).
+- FALLBACK: too many go-arounds or the search timed out: hold a safe height
+  over the best estimate and wait for the operator; never a blind touchdown.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from daemon.control.guidance import Guidance, GuidanceKind, Transition
+from daemon.control.pid import Move, Setpoint
+from daemon.control.settings import LandingSettings
+from estimation.fused import EstimateSource, FusedEstimate
+
+
+class Phase(str, enum.Enum):
+    SEARCH = "SEARCH"
+    HORIZONTAL_APPROACH = "HORIZONTAL_APPROACH"
+    DESCEND = "DESCEND"
+    FINAL = "FINAL"
+    LANDED = "LANDED"
+    GO_AROUND = "GO_AROUND"
+    ABORT = "ABORT"
+    FALLBACK = "FALLBACK"
+
+
+TERMINAL = frozenset({Phase.LANDED, Phase.ABORT, Phase.FALLBACK})
+
+
+@dataclass(frozen=True, slots=True)
+class LandingInputs:
+    """Everything the state machine looks at on one tick besides the estimate."""
+
+    battery_percent: float | None = None
+    landed: bool = False  # the drone's own state says LANDED
+    altitude: float | None = None  # ultrasound, for the open-loop search climb
+
+
+class AutonomousLanding:
+    name = "autonomous"
+
+    def __init__(self, settings: LandingSettings) -> None:
+        self.settings = settings
+        self.phase: Phase | None = None
+        self.transitions: list[Transition] = []
+        self._entered = 0.0
+        self._fresh_fixes = 0
+        self._last_vision_age = math.inf
+        self._centred_since: float | None = None
+        self._descent_z: float | None = None
+        self._approach_z: float = settings.approach_height
+        self._committed_at: float | None = None
+        self._go_arounds = 0
+        self._go_around_target: tuple[float, float, float] | None = None
+        self._search_centre = np.zeros(2)
+        self._search_started = 0.0
+        self._hold: tuple[float, float, float] | None = None
+        self._final_entered = 0.0
+        self._last_setpoint = np.zeros(3)
+        self._last_tick: float | None = None
+
+    # ---- bookkeeping -----------------------------------------------------------
+
+    @property
+    def committed(self) -> bool:
+        return self._committed_at is not None
+
+    @property
+    def finished(self) -> bool:
+        return self.phase in TERMINAL
+
+    def _enter(self, t: float, phase: Phase, reason: str) -> None:
+        self.transitions.append(Transition(t, self.phase.value if self.phase else "IDLE", phase.value, reason))
+        self.phase = phase
+        self._entered = t
+        self._centred_since = None
+        if phase is Phase.SEARCH:
+            self._search_started = t
+        if phase is Phase.FINAL:
+            self._final_entered = t
+
+    def start(self, t: float, estimate: FusedEstimate | None) -> None:
+        acquired = estimate is not None and estimate.source is EstimateSource.VISION
+        if acquired:
+            assert estimate is not None
+            self._approach_z = max(float(estimate.position[2]), self.settings.approach_height)
+            self._enter(t, Phase.HORIZONTAL_APPROACH, "landing started with the pad in view")
+        else:
+            self._enter(t, Phase.SEARCH, "landing started without a fresh vision fix")
+
+    def abort(self, t: float, reason: str) -> None:
+        if self.phase not in TERMINAL:
+            self._enter(t, Phase.ABORT, reason)
+
+    def acceptance_radius(self, height: float) -> float:
+        s = self.settings
+        return s.acceptance_radius + s.acceptance_radius_per_m * max(height, 0.0)
+
+    def inside_cone(self, position: np.ndarray) -> bool:
+        s = self.settings
+        radius = s.cone_min_radius + math.tan(math.radians(s.cone_half_angle_deg)) * max(float(position[2]), 0.0)
+        return math.hypot(float(position[0]), float(position[1])) <= radius
+
+    # ---- the tick --------------------------------------------------------------
+
+    def step(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs = LandingInputs()) -> Guidance:
+        s = self.settings
+        if self.phase is None:
+            self.start(t, estimate)
+        fresh = estimate is not None and estimate.vision_age_s < self._last_vision_age - 1e-9 and estimate.vision_age_s <= s.lost_timeout_s
+        if estimate is not None:
+            self._fresh_fixes = self._fresh_fixes + 1 if fresh else (self._fresh_fixes if estimate.vision_age_s <= s.lost_timeout_s else 0)
+            self._last_vision_age = estimate.vision_age_s
+        else:
+            self._fresh_fixes = 0
+        if self.committed:
+            return self._after_commit(t, inputs)
+        if self.phase not in TERMINAL and inputs.battery_percent is not None and inputs.battery_percent < s.battery_min_percent:
+            self._enter(t, Phase.ABORT, f"battery {inputs.battery_percent:.0f} % below {s.battery_min_percent:.0f} %: landing where we are")
+            self._committed_at = t
+            return Guidance.land()
+        try:
+            return self._dispatch(t, estimate, inputs)
+        finally:
+            self._last_tick = t
+
+    def _dispatch(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
+        handler = {
+            Phase.SEARCH: self._search,
+            Phase.HORIZONTAL_APPROACH: self._approach,
+            Phase.DESCEND: self._descend,
+            Phase.FINAL: self._final,
+            Phase.GO_AROUND: self._go_around,
+            Phase.ABORT: self._abort_hold,
+            Phase.FALLBACK: self._fallback,
+            Phase.LANDED: lambda t, e, i: Guidance.hover(),
+        }[self.phase]
+        return handler(t, estimate, inputs)
+
+    def _unsafe_reason(self, estimate: FusedEstimate | None, check_cone: bool = True) -> str | None:
+        """Why continuing the approach is unsafe now, or None."""
+        s = self.settings
+        if estimate is None or estimate.vision_age_s > s.lost_timeout_s:
+            age = math.inf if estimate is None else estimate.vision_age_s
+            return f"target lost for {age:.2f} s (limit {s.lost_timeout_s} s)"
+        if estimate.horizontal_std > s.max_horizontal_std:
+            return f"estimate std {estimate.horizontal_std:.3f} m above {s.max_horizontal_std} m"
+        if check_cone and not self.inside_cone(estimate.position):
+            x, y, z = (float(v) for v in estimate.position)
+            return f"outside the {s.cone_half_angle_deg:.0f}° cone above the pad at ({x:.2f}, {y:.2f}, {z:.2f}) m"
+        return None
+
+    def _begin_go_around(self, t: float, estimate: FusedEstimate | None, reason: str) -> Guidance:
+        s = self.settings
+        self._go_arounds += 1
+        if self._go_arounds > s.max_go_arounds:
+            self._enter(t, Phase.FALLBACK, f"{reason}; {s.max_go_arounds} go-arounds used up")
+            return self._fallback(t, estimate, LandingInputs())
+        base = estimate.position if estimate is not None else self._last_setpoint
+        target_z = max(float(base[2]) + s.go_around_climb, s.approach_height)
+        self._go_around_target = (float(base[0]), float(base[1]), target_z)
+        self._enter(t, Phase.GO_AROUND, reason)
+        return self._setpoint(self._go_around_target)
+
+    def _setpoint(self, position: tuple[float, float, float], velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Guidance:
+        self._last_setpoint = np.array(position, dtype=float)
+        return Guidance.to(Setpoint(position, 0.0, velocity))
+
+    def _search(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
+        s = self.settings
+        if estimate is not None and self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= s.max_horizontal_std:
+            self._approach_z = max(float(estimate.position[2]), s.approach_height)
+            self._enter(t, Phase.HORIZONTAL_APPROACH, f"pad acquired ({self._fresh_fixes} consecutive fixes)")
+            return self._approach(t, estimate, inputs)
+        if t - self._search_started > s.search_timeout_s:
+            self._enter(t, Phase.FALLBACK, f"pad not found within {s.search_timeout_s:.0f} s of searching")
+            return self._fallback(t, estimate, inputs)
+        if estimate is None:
+            climb = inputs.altitude is not None and inputs.altitude < s.search_height
+            return Guidance.hover() if not climb else Guidance(GuidanceKind.MOVE, move=Move(0.0, 0.0, 0.5, 0.0))
+        # Archimedean spiral about the pad's estimated position: r = pitch · θ / 2π, constant path speed.
+        elapsed = t - self._search_started
+        theta = math.sqrt(4.0 * math.pi * s.search_spiral_speed * elapsed / s.search_spiral_pitch) if elapsed > 0 else 0.0
+        radius = s.search_spiral_pitch * theta / (2.0 * math.pi)
+        if radius > s.search_max_radius:
+            self._search_started = t
+            radius = 0.0
+        x = float(self._search_centre[0]) + radius * math.cos(theta)
+        y = float(self._search_centre[1]) + radius * math.sin(theta)
+        return self._setpoint((x, y, max(s.search_height, float(estimate.position[2]))))
+
+    def _approach(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
+        s = self.settings
+        # The cone is not checked here: approaching is how the drone gets into it.
+        reason = self._unsafe_reason(estimate, check_cone=False)
+        if reason is not None:
+            return self._begin_go_around(t, estimate, reason)
+        assert estimate is not None
+        z = self._approach_z
+        offset = math.hypot(float(estimate.position[0]), float(estimate.position[1]))
+        if offset <= self.acceptance_radius(float(estimate.position[2])):
+            if self._centred_since is None:
+                self._centred_since = t
+            elif t - self._centred_since >= s.centred_time_s:
+                self._descent_z = z
+                self._enter(t, Phase.DESCEND, f"centred within {self.acceptance_radius(float(estimate.position[2])):.2f} m for {s.centred_time_s:.1f} s")
+                return self._descend(t, estimate, inputs)
+        else:
+            self._centred_since = None
+        return self._setpoint((0.0, 0.0, z))
+
+    def _descend(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
+        s = self.settings
+        reason = self._unsafe_reason(estimate)
+        if reason is not None:
+            return self._begin_go_around(t, estimate, reason)
+        assert estimate is not None and self._descent_z is not None
+        height = float(estimate.position[2])
+        offset = math.hypot(float(estimate.position[0]), float(estimate.position[1]))
+        radius = self.acceptance_radius(height)
+        dt = 0.0 if self._last_tick is None else max(0.0, min(t - self._last_tick, 0.2))
+        velocity = (0.0, 0.0, 0.0)
+        if offset <= s.hold_radius_factor * radius:
+            # Descend the set-point, but never run more than 0.5 m ahead of the drone.
+            self._descent_z = max(min(self._descent_z - s.descent_speed * dt, self._descent_z), height - 0.5, s.final_height - 0.05)
+            velocity = (0.0, 0.0, -s.descent_speed)
+        if height <= s.final_height:
+            self._enter(t, Phase.FINAL, f"below the final-approach height {s.final_height} m")
+            return self._final(t, estimate, inputs)
+        return self._setpoint((0.0, 0.0, self._descent_z), velocity)
+
+    def _final(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
+        s = self.settings
+        reason = self._unsafe_reason(estimate)
+        if reason is not None:
+            return self._begin_go_around(t, estimate, reason)
+        assert estimate is not None
+        offset = math.hypot(float(estimate.position[0]), float(estimate.position[1]))
+        speed = math.hypot(float(estimate.velocity[0]), float(estimate.velocity[1]))
+        calm_deck = abs(estimate.deck_heave_rate) <= s.heave_rate_max
+        waited = t - self._final_entered >= s.final_wait_max_s
+        if offset <= s.final_radius and speed <= s.final_max_speed and (calm_deck or waited):
+            deck = "deck calm" if calm_deck else f"deck never calm in {s.final_wait_max_s:.0f} s"
+            self._committed_at = t
+            self.transitions.append(
+                Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"commit: centred {offset:.3f} m, speed {speed:.2f} m/s, heave rate {estimate.deck_heave_rate:+.2f} m/s ({deck})")
+            )
+            return Guidance.land()
+        return self._setpoint((0.0, 0.0, s.final_height - 0.05))
+
+    def _after_commit(self, t: float, inputs: LandingInputs) -> Guidance:
+        assert self._committed_at is not None
+        if self.phase is not Phase.LANDED and self.phase is not Phase.ABORT:
+            if inputs.landed:
+                self._enter(t, Phase.LANDED, "the drone reports it is landed")
+            elif t - self._committed_at >= self.settings.landed_confirm_s:
+                self._enter(t, Phase.LANDED, f"{self.settings.landed_confirm_s:.0f} s since the land command")
+        return Guidance.land()
+
+    def _go_around(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
+        s = self.settings
+        assert self._go_around_target is not None
+        if estimate is not None and float(estimate.position[2]) >= self._go_around_target[2] - 0.15:
+            if self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= s.max_horizontal_std:
+                self._approach_z = max(float(estimate.position[2]), s.approach_height)
+                self._enter(t, Phase.HORIZONTAL_APPROACH, "climbed out and the pad is in view")
+                return self._approach(t, estimate, inputs)
+            self._search_centre = np.zeros(2)
+            self._enter(t, Phase.SEARCH, "climbed out without the pad in view")
+            return self._search(t, estimate, inputs)
+        if estimate is None:
+            return Guidance(GuidanceKind.MOVE, move=Move(0.0, 0.0, 0.5, 0.0))
+        if t - self._entered > 10.0:
+            self._enter(t, Phase.FALLBACK, "go-around climb did not complete in 10 s")
+            return self._fallback(t, estimate, inputs)
+        return self._setpoint(self._go_around_target)
+
+    def _abort_hold(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
+        return Guidance.hover()
+
+    def _fallback(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
+        if estimate is None:
+            return Guidance.hover()
+        if self._hold is None:
+            self._hold = (float(estimate.position[0]), float(estimate.position[1]), max(float(estimate.position[2]), self.settings.approach_height))
+        return self._setpoint(self._hold)

@@ -1,0 +1,349 @@
+"""Extended Kalman filter fusing vision fixes with navdata (thesis §6.1 future work).
+
+State (11): drone position ``px, py`` in the pad frame, drone altitude ``zd``
+above the deck's *mean* level, velocities ``vx, vy, vzd``, yaw ``psi`` in the
+pad frame, deck heave ``h`` and its rate ``hv`` (a lightly damped oscillator,
+so the filter can predict when the deck is about to stop rising), and a
+pad-frame bias ``bx, by`` between what the optical-flow velocity sees and the
+motion relative to the pad (sensor bias, ship drift).
+
+The body's height above the pad is ``zd - h``: vision and the ultrasound both
+measure that, while navdata's vertical speed measures ``vzd`` (or ``vzd - hv``
+when it is taken relative to the surface, see ``navdata_vz_relative``), which
+is what separates drone motion from deck motion.
+
+Vision arrives ~100 ms after the image was captured. The filter keeps a short
+history of states and navdata; a late fix is applied at its capture time and
+the navdata since then is replayed, so latency does not turn into lag.
+When vision drops out the filter keeps integrating navdata (dead reckoning)
+and its covariance grows with the process noise — honestly, not by decree.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from estimation.frames import wrap_angle
+from estimation.fused import EstimateSource, FusedEstimate, InertialSample, VisionFix
+
+N_STATE = 11
+PX, PY, ZD, VX, VY, VZD, PSI, H, HV, BX, BY = range(N_STATE)
+
+
+class EkfSettings(BaseModel):
+    """``[ekf]``: noise densities, gates and the latency history of the EKF."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    accel_noise: float = Field(1.0, gt=0, description="m/s² white horizontal acceleration density of the drone")
+    accel_noise_z: float = Field(0.6, gt=0, description="m/s² white vertical acceleration density of the drone")
+    yaw_noise: float = Field(0.05, gt=0, description="rad/√s random walk of yaw beyond the IMU's increments")
+    heave_period_s: float = Field(8.0, gt=0, description="assumed natural period of the deck heave")
+    heave_damping: float = Field(0.3, ge=0, description="damping ratio of the heave oscillator model")
+    heave_noise: float = Field(0.15, gt=0, description="m/s² white acceleration density driving the heave")
+    bias_noise: float = Field(0.02, gt=0, description="m/s/√s random walk of the optical-flow velocity bias")
+    velocity_std: float = Field(0.08, gt=0, description="m/s navdata velocity measurement noise")
+    altitude_std: float = Field(0.03, gt=0, description="m ultrasound altitude noise")
+    altitude_max: float = Field(6.0, gt=0, description="m; the ultrasound is not trusted above this")
+    altitude_over_pad_radius: float = Field(
+        1.5, gt=0, description="m; the ultrasound only sees the deck within this horizontal distance of the pad"
+    )
+    navdata_vz_relative: bool = Field(False, description="navdata vz is relative to the surface below (not to the sea)")
+    vision_std_floor: tuple[float, float] = Field(
+        (0.002, 0.005), description="(m, rad) lower bound on the vision fix's stated std, position and yaw"
+    )
+    vision_gate: float = Field(25.0, gt=0, description="Mahalanobis² gate for vision fixes (outliers beyond are dropped)")
+    navdata_gate: float = Field(30.0, gt=0, description="Mahalanobis² gate for navdata velocity and altitude")
+    reinit_after_rejects: int = Field(5, ge=1, description="consecutive rejected fixes that restart the filter on vision")
+    vision_timeout_s: float = Field(0.5, gt=0, description="after this without a fix the source reads dead reckoning")
+    history_s: float = Field(1.0, gt=0, description="how far back a late vision fix can be applied at its capture time")
+    navdata_update_hz: float = Field(50.0, gt=0, description="navdata updates per second used (higher rates are decimated)")
+    initial_velocity_std: float = Field(0.5, gt=0)
+    initial_heave_std: float = Field(0.1, gt=0)
+    initial_bias_std: float = Field(0.1, gt=0)
+
+
+@dataclass(slots=True)
+class _Snapshot:
+    """Filter state right after processing the event at ``t``."""
+
+    t: float
+    kind: str  # "nav" or "vision"
+    payload: InertialSample | VisionFix
+    x: np.ndarray
+    p: np.ndarray
+    imu_yaw: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class EkfStats:
+    vision_applied: int
+    vision_rejected: int
+    vision_too_old: int
+    navdata_applied: int
+    navdata_rejected: int
+    reinitialised: int
+
+
+class PadEkf:
+    """The EKF; feed it ``on_navdata`` and ``on_vision``; read ``estimate(t)``."""
+
+    def __init__(self, settings: EkfSettings) -> None:
+        self._s = settings
+        self._x: np.ndarray | None = None
+        self._p = np.zeros((N_STATE, N_STATE))
+        self._t = 0.0
+        self._imu_yaw: float | None = None
+        self._last_nav_update = -math.inf
+        self._last_vision_t = -math.inf
+        self._history: list[_Snapshot] = []
+        self._consecutive_rejects = 0
+        self._counts = dict(vision_applied=0, vision_rejected=0, vision_too_old=0, navdata_applied=0, navdata_rejected=0, reinitialised=0)
+        self._latest_nav: InertialSample | None = None
+        omega = 2.0 * math.pi / settings.heave_period_s
+        self._omega2 = omega * omega
+        self._two_zeta_omega = 2.0 * settings.heave_damping * omega
+
+    # ---- public API -------------------------------------------------------------
+
+    @property
+    def initialised(self) -> bool:
+        return self._x is not None
+
+    @property
+    def stats(self) -> EkfStats:
+        return EkfStats(**self._counts)
+
+    def on_navdata(self, sample: InertialSample) -> None:
+        """Predict to the sample's time (yaw advanced by the IMU's change) and fuse its velocity/altitude."""
+        self._latest_nav = sample
+        if self._x is None:
+            self._imu_yaw = sample.yaw
+            return
+        if sample.t < self._t:
+            return  # out-of-order navdata: older than what we already fused
+        if sample.t - self._last_nav_update < 1.0 / self._s.navdata_update_hz:
+            return  # decimated; the next used sample's yaw change still covers this interval
+        self._process_nav(sample)
+        self._last_nav_update = sample.t
+        self._push("nav", sample)
+
+    def on_vision(self, fix: VisionFix) -> bool:
+        """Fuse a vision fix at its capture time; returns False when it was gated out or too old."""
+        if self._x is None:
+            self._initialise(fix)
+            self._push("vision", fix)
+            return True
+        if fix.t >= self._t:
+            accepted = self._process_vision(fix)
+            self._push("vision", fix)
+            return accepted
+        times = [snap.t for snap in self._history]
+        index = bisect.bisect_right(times, fix.t) - 1
+        if index < 0:
+            self._counts["vision_too_old"] += 1
+            return False
+        later = self._history[index + 1 :]
+        del self._history[index + 1 :]
+        self._restore(self._history[index])
+        accepted = self._process_vision(fix)
+        self._push("vision", fix)
+        for snap in later:
+            if snap.kind == "nav":
+                self._process_nav(snap.payload)  # type: ignore[arg-type]
+            else:
+                self._process_vision(snap.payload)  # type: ignore[arg-type]
+            self._push(snap.kind, snap.payload)
+        return accepted
+
+    def estimate(self, t: float) -> FusedEstimate | None:
+        """The estimate predicted to ``t`` (not stored: asking never changes the filter)."""
+        if self._x is None:
+            return None
+        x, p = self._x.copy(), self._p.copy()
+        if t > self._t:
+            x, p = self._predicted(x, p, t - self._t, 0.0)
+        j = np.zeros((7, N_STATE))
+        j[0, PX] = j[1, PY] = 1.0
+        j[2, ZD], j[2, H] = 1.0, -1.0
+        j[3, VX] = j[4, VY] = 1.0
+        j[5, VZD], j[5, HV] = 1.0, -1.0
+        j[6, PSI] = 1.0
+        position = np.array([x[PX], x[PY], x[ZD] - x[H]])
+        velocity = np.array([x[VX], x[VY], x[VZD] - x[HV]])
+        age = t - self._last_vision_t
+        source = EstimateSource.VISION if age <= self._s.vision_timeout_s else EstimateSource.DEAD_RECKONING
+        return FusedEstimate(
+            t=t,
+            position=position,
+            velocity=velocity,
+            yaw=wrap_angle(float(x[PSI])),
+            covariance=j @ p @ j.T,
+            source=source,
+            vision_age_s=age,
+            deck_heave=float(x[H]),
+            deck_heave_rate=float(x[HV]),
+            deck_heave_std=float(math.sqrt(max(p[H, H], 0.0))),
+            extras={"bias_x": float(x[BX]), "bias_y": float(x[BY])},
+        )
+
+    # ---- internals ---------------------------------------------------------------
+
+    def _initialise(self, fix: VisionFix) -> None:
+        s = self._s
+        x = np.zeros(N_STATE)
+        x[PX], x[PY], x[ZD] = np.asarray(fix.position, dtype=float)
+        x[PSI] = fix.yaw if fix.yaw is not None else 0.0
+        r = self._vision_covariance(fix)
+        p = np.zeros((N_STATE, N_STATE))
+        p[:3, :3] = r[:3, :3]
+        p[ZD, ZD] += s.initial_heave_std**2
+        p[PSI, PSI] = r[3, 3] if fix.yaw is not None else math.pi**2
+        for i in (VX, VY, VZD):
+            p[i, i] = s.initial_velocity_std**2
+        p[H, H] = s.initial_heave_std**2
+        p[H, ZD] = p[ZD, H] = s.initial_heave_std**2  # zd - h is what vision measured
+        p[HV, HV] = (s.initial_heave_std * math.sqrt(self._omega2)) ** 2
+        p[BX, BX] = p[BY, BY] = s.initial_bias_std**2
+        nav = self._latest_nav
+        if nav is not None and abs(nav.t - fix.t) < 0.5:
+            c, sn = math.cos(x[PSI]), math.sin(x[PSI])
+            v = np.asarray(nav.velocity, dtype=float)
+            x[VX], x[VY], x[VZD] = c * v[0] - sn * v[1], sn * v[0] + c * v[1], v[2]
+            self._imu_yaw = nav.yaw
+        if self._x is not None:
+            self._counts["reinitialised"] += 1
+        self._x, self._p, self._t = x, p, fix.t
+        self._last_vision_t = fix.t
+        self._consecutive_rejects = 0
+        self._history.clear()
+
+    def _push(self, kind: str, payload: InertialSample | VisionFix) -> None:
+        assert self._x is not None
+        self._history.append(_Snapshot(self._t, kind, payload, self._x.copy(), self._p.copy(), self._imu_yaw))
+        horizon = self._t - self._s.history_s
+        drop = 0
+        while drop < len(self._history) - 1 and self._history[drop].t < horizon:
+            drop += 1
+        if drop:
+            del self._history[:drop]
+
+    def _restore(self, snap: _Snapshot) -> None:
+        self._x, self._p, self._t, self._imu_yaw = snap.x.copy(), snap.p.copy(), snap.t, snap.imu_yaw
+
+    def _predicted(self, x: np.ndarray, p: np.ndarray, dt: float, delta_yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        s = self._s
+        f = np.eye(N_STATE)
+        f[PX, VX] = f[PY, VY] = f[ZD, VZD] = dt
+        f[H, HV] = dt
+        f[HV, H] = -self._omega2 * dt
+        f[HV, HV] = 1.0 - self._two_zeta_omega * dt
+        x = f @ x
+        x[PSI] = wrap_angle(float(x[PSI]) + delta_yaw)
+        q = np.zeros((N_STATE, N_STATE))
+        for pos, vel, density in ((PX, VX, s.accel_noise), (PY, VY, s.accel_noise), (ZD, VZD, s.accel_noise_z), (H, HV, s.heave_noise)):
+            a = density**2
+            q[pos, pos] = a * dt**3 / 3.0
+            q[pos, vel] = q[vel, pos] = a * dt**2 / 2.0
+            q[vel, vel] = a * dt
+        q[PSI, PSI] = s.yaw_noise**2 * dt
+        q[BX, BX] = q[BY, BY] = s.bias_noise**2 * dt
+        return x, f @ p @ f.T + q
+
+    def _predict_to(self, t: float, delta_yaw: float) -> None:
+        assert self._x is not None
+        dt = t - self._t
+        if dt > 0.0 or delta_yaw != 0.0:
+            self._x, self._p = self._predicted(self._x, self._p, max(dt, 0.0), delta_yaw)
+        self._t = max(self._t, t)
+
+    def _update(self, z: np.ndarray, hx: np.ndarray, h: np.ndarray, r: np.ndarray, gate: float, angle_rows: tuple[int, ...] = ()) -> bool:
+        assert self._x is not None
+        y = z - hx
+        for row in angle_rows:
+            y[row] = wrap_angle(float(y[row]))
+        s = h @ self._p @ h.T + r
+        try:
+            s_inv = np.linalg.inv(s)
+        except np.linalg.LinAlgError:
+            return False
+        if float(y @ s_inv @ y) > gate:
+            return False
+        k = self._p @ h.T @ s_inv
+        self._x = self._x + k @ y
+        self._x[PSI] = wrap_angle(float(self._x[PSI]))
+        i_kh = np.eye(N_STATE) - k @ h
+        self._p = i_kh @ self._p @ i_kh.T + k @ r @ k.T  # Joseph form: stays symmetric positive
+        return True
+
+    def _process_nav(self, sample: InertialSample) -> None:
+        assert self._x is not None
+        delta_yaw = 0.0 if self._imu_yaw is None else wrap_angle(sample.yaw - self._imu_yaw)
+        self._imu_yaw = sample.yaw
+        self._predict_to(sample.t, delta_yaw)
+        s = self._s
+        x = self._x
+        c, sn = math.cos(x[PSI]), math.sin(x[PSI])
+        # Body-frame velocity = Rz(psi)^T (v + b); vertical kept as measured.
+        ux, uy = x[VX] + x[BX], x[VY] + x[BY]
+        hx = np.array([c * ux + sn * uy, -sn * ux + c * uy, x[VZD] - (x[HV] if s.navdata_vz_relative else 0.0)])
+        h = np.zeros((3, N_STATE))
+        h[0, VX] = h[0, BX] = c
+        h[0, VY] = h[0, BY] = sn
+        h[0, PSI] = -sn * ux + c * uy
+        h[1, VX] = h[1, BX] = -sn
+        h[1, VY] = h[1, BY] = c
+        h[1, PSI] = -c * ux - sn * uy
+        h[2, VZD] = 1.0
+        if s.navdata_vz_relative:
+            h[2, HV] = -1.0
+        r = np.eye(3) * s.velocity_std**2
+        ok = self._update(np.asarray(sample.velocity, dtype=float), hx, h, r, s.navdata_gate)
+        self._counts["navdata_applied" if ok else "navdata_rejected"] += 1
+        if sample.altitude is not None and 0.0 < sample.altitude < s.altitude_max and math.hypot(x[PX], x[PY]) < s.altitude_over_pad_radius:
+            # Height of the sensor above the deck: body height minus tilt effects are small at ±12°.
+            ha = np.zeros((1, N_STATE))
+            ha[0, ZD], ha[0, H] = 1.0, -1.0
+            alt_ok = self._update(np.array([sample.altitude]), np.array([self._x[ZD] - self._x[H]]), ha, np.array([[s.altitude_std**2]]), s.navdata_gate)
+            if not alt_ok:
+                self._counts["navdata_rejected"] += 1
+
+    def _vision_covariance(self, fix: VisionFix) -> np.ndarray:
+        r = np.asarray(fix.covariance, dtype=float).copy()
+        r = 0.5 * (r + r.T)
+        pos_floor, yaw_floor = self._s.vision_std_floor
+        for i in range(3):
+            r[i, i] = max(r[i, i], pos_floor**2)
+        r[3, 3] = max(r[3, 3], yaw_floor**2)
+        return r
+
+    def _process_vision(self, fix: VisionFix) -> bool:
+        assert self._x is not None
+        self._predict_to(fix.t, 0.0)
+        r = self._vision_covariance(fix)
+        rows = 4 if fix.yaw is not None else 3
+        h = np.zeros((rows, N_STATE))
+        h[0, PX] = h[1, PY] = 1.0
+        h[2, ZD], h[2, H] = 1.0, -1.0
+        hx = np.array([self._x[PX], self._x[PY], self._x[ZD] - self._x[H]])
+        z = np.asarray(fix.position, dtype=float).reshape(3)
+        if fix.yaw is not None:
+            h[3, PSI] = 1.0
+            hx = np.append(hx, self._x[PSI])
+            z = np.append(z, fix.yaw)
+        ok = self._update(z, hx, h, r[:rows, :rows], self._s.vision_gate, angle_rows=(3,) if rows == 4 else ())
+        if ok:
+            self._counts["vision_applied"] += 1
+            self._consecutive_rejects = 0
+            self._last_vision_t = max(self._last_vision_t, fix.t)
+            return True
+        self._counts["vision_rejected"] += 1
+        self._consecutive_rejects += 1
+        if self._consecutive_rejects >= self._s.reinit_after_rejects:
+            self._initialise(fix)  # consistent fixes disagree with us: we are the outlier
+            return True
+        return False
