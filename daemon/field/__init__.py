@@ -1,0 +1,1 @@
+"""Field tools: print the pad, calibrate the bottom camera, tune the colour thresholds."""
