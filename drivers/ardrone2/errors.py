@@ -14,7 +14,14 @@ class AtArgumentError(DriverError, ValueError):
 
 
 class NavdataError(DriverError, ValueError):
-    """A navdata packet is corrupt, truncated or fails its checksum; the receiver counts and drops it."""
+    """A navdata packet is corrupt, truncated or fails its checksum; the receiver counts and drops it.
+
+    ``reason`` is a short stable tag (``checksum``, ``truncated``...) the receiver counts drops by.
+    """
+
+    def __init__(self, message: str, reason: str = "corrupt") -> None:
+        super().__init__(message)
+        self.reason = reason
 
 
 class PaveError(DriverError, ValueError):

@@ -124,7 +124,7 @@ class NavdataOption:
     @classmethod
     def decode(cls, payload: bytes | memoryview) -> NavdataOption:
         if len(payload) != cls.STRUCT.size:
-            raise NavdataError(f"option {cls.NAME} ({cls.TAG}) has {len(payload)} payload bytes, expected {cls.STRUCT.size}")
+            raise NavdataError(f"option {cls.NAME} ({cls.TAG}) has {len(payload)} payload bytes, expected {cls.STRUCT.size}", "option_size")
         flat = cls.STRUCT.unpack(payload)
         values: list[Any] = []
         position = 0
@@ -710,42 +710,42 @@ def parse_navdata(packet: bytes | bytearray | memoryview, received_at: float = 0
     data = bytes(packet)
     size = len(data)
     if size < HEADER_SIZE + CHECKSUM_OPTION_SIZE:
-        raise NavdataError(f"navdata packet of {size} bytes is shorter than header + checksum ({HEADER_SIZE + CHECKSUM_OPTION_SIZE})")
+        raise NavdataError(f"navdata packet of {size} bytes is shorter than header + checksum ({HEADER_SIZE + CHECKSUM_OPTION_SIZE})", "truncated")
     if size > MAX_PACKET:
-        raise NavdataError(f"navdata packet of {size} bytes exceeds {MAX_PACKET}")
+        raise NavdataError(f"navdata packet of {size} bytes exceeds {MAX_PACKET}", "oversized")
     header, state, sequence, vision_flag = _HEADER.unpack_from(data, 0)
     if header not in (NAVDATA_HEADER, NAVDATA_HEADER_ALT):
-        raise NavdataError(f"bad navdata header 0x{header:08x} (expected 0x{NAVDATA_HEADER:08x})")
+        raise NavdataError(f"bad navdata header 0x{header:08x} (expected 0x{NAVDATA_HEADER:08x})", "header")
     options: dict[str, AnyOption] = {}
     offset = HEADER_SIZE
     received_checksum: int | None = None
     while offset + OPTION_HEADER_SIZE <= size:
         tag, option_size = _OPTION_HEADER.unpack_from(data, offset)
         if option_size < OPTION_HEADER_SIZE:
-            raise NavdataError(f"option {tag} at byte {offset} has impossible size {option_size}")
+            raise NavdataError(f"option {tag} at byte {offset} has impossible size {option_size}", "option_size")
         end = offset + option_size
         if end > size:
-            raise NavdataError(f"option {tag} at byte {offset} (size {option_size}) runs past the packet end ({size})")
+            raise NavdataError(f"option {tag} at byte {offset} (size {option_size}) runs past the packet end ({size})", "truncated")
         if tag == CHECKSUM_TAG:
             if option_size != CHECKSUM_OPTION_SIZE:
-                raise NavdataError(f"checksum option has size {option_size}, expected {CHECKSUM_OPTION_SIZE}")
+                raise NavdataError(f"checksum option has size {option_size}, expected {CHECKSUM_OPTION_SIZE}", "option_size")
             if end != size:
-                raise NavdataError(f"{size - end} bytes after the checksum option")
+                raise NavdataError(f"{size - end} bytes after the checksum option", "trailing")
             received_checksum = _U32.unpack_from(data, offset + OPTION_HEADER_SIZE)[0]
             expected = checksum(memoryview(data)[:offset])
             if received_checksum != expected:
-                raise NavdataError(f"checksum mismatch: packet says 0x{received_checksum:08x}, bytes sum to 0x{expected:08x}")
+                raise NavdataError(f"checksum mismatch: packet says 0x{received_checksum:08x}, bytes sum to 0x{expected:08x}", "checksum")
             break
         payload = data[offset + OPTION_HEADER_SIZE:end]
         option_class = _option_class(tag, len(payload))
         option: AnyOption = option_class.decode(payload) if option_class else UnknownOption(tag, payload)
         name = option.NAME if option_class else f"unknown_{tag}"
         if name in options:
-            raise NavdataError(f"option {name} appears twice")
+            raise NavdataError(f"option {name} appears twice", "duplicate_option")
         options[name] = option
         offset = end
     if received_checksum is None:
-        raise NavdataError("navdata packet has no checksum option (truncated?)")
+        raise NavdataError("navdata packet has no checksum option (truncated?)", "truncated")
     demo = options.get("demo")
     time_option = options.get("time")
     flu = ctrl_state = fly_state = battery = None
