@@ -53,8 +53,6 @@ class GamepadSettings(BaseModel):
     enabled: bool = True
     poll_hz: float = Field(100.0, gt=0.0, le=1000.0, description="event polls per second")
     dead_zone: float = Field(0.08, ge=0.0, lt=1.0, description="stick deflection read as zero")
-    setpoint_speed: float = Field(0.5, gt=0.0, le=3.0, description="m/s the set-point moves at full stick")
-    setpoint_yaw_rate_deg_s: float = Field(45.0, gt=0.0, le=360.0, description="deg/s the set-point yaw turns at full stick")
     axes: GamepadAxes = GamepadAxes()
     buttons: GamepadButtons = GamepadButtons()
 

@@ -16,6 +16,9 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from daemon.control.settings import ControlSettings, LandingSettings, PlannerSettings, SafetySettings
 from daemon.errors import ConfigError
+from daemon.gamepad import GamepadSettings
+from daemon.recorder import RecorderSettings
+from daemon.runtime_settings import DaemonSettings
 from drivers.ardrone2.settings import DriverSettings
 from estimation.baseline import BaselineSettings
 from estimation.camera import CameraModel
@@ -41,6 +44,9 @@ class Settings(BaseModel):
     planner: PlannerSettings
     landing: LandingSettings
     safety: SafetySettings
+    daemon: DaemonSettings
+    gamepad: GamepadSettings
+    recorder: RecorderSettings
 
     def camera(self, name: str) -> CameraModel:
         try:
