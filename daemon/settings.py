@@ -20,6 +20,7 @@ from daemon.gamepad import GamepadSettings
 from daemon.recorder import RecorderSettings
 from daemon.runtime_settings import DaemonSettings
 from drivers.ardrone2.settings import DriverSettings
+from drivers.simulator.settings import SimSettings
 from estimation.baseline import BaselineSettings
 from estimation.camera import CameraModel
 from estimation.ekf import EkfSettings
@@ -47,6 +48,7 @@ class Settings(BaseModel):
     daemon: DaemonSettings
     gamepad: GamepadSettings
     recorder: RecorderSettings
+    sim: SimSettings
 
     def camera(self, name: str) -> CameraModel:
         try:
