@@ -9,6 +9,7 @@ commands and the SDK's PCMD arguments.
 from __future__ import annotations
 
 import math
+import numbers
 import re
 import struct
 from collections.abc import Iterable
@@ -67,7 +68,7 @@ def flu_from_pcmd(roll: float, pitch: float, gaz: float, yaw: float) -> tuple[fl
 
 def check_unit_range(name: str, value: float) -> float:
     """Reject non-finite or out-of-[-1, 1] command values by name instead of clipping silently."""
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
         raise AtArgumentError(f"{name} must be a number in [-1, 1], got {value!r}")
     if not math.isfinite(value) or not -1.0 <= value <= 1.0:
         raise AtArgumentError(f"{name} must be in [-1, 1], got {value!r}")

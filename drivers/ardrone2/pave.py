@@ -137,6 +137,11 @@ class PaveFramer:
         self._chunk_header: PaveHeader | None = None
         self.stats = FramerStats()
 
+    def reset(self) -> None:
+        """Drop buffered bytes and partial chunks (after a reconnect); the counters keep counting."""
+        self._buffer.clear()
+        self._chunks, self._chunk_header = [], None
+
     @property
     def buffered(self) -> int:
         return len(self._buffer)

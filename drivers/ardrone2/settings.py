@@ -23,6 +23,7 @@ class DriverSettings(BaseModel):
     ports: DriverPorts = DriverPorts()
     keepalive_hz: float = Field(30.0, ge=5.0, le=200.0, description="PCMD/REF resend rate; the drone's watchdog trips after 2 s of silence")
     link_loss_timeout_s: float = Field(0.5, gt=0.0, le=10.0, description="no navdata for this long → LinkLost")
+    command_timeout_s: float = Field(0.5, gt=0.0, le=10.0, description="a move() not renewed for this long decays to hover, so a stalled controller cannot fly the drone away")
     handshake_timeout_s: float = Field(5.0, gt=0.0, le=60.0, description="time allowed for the navdata handshake on connect")
     handshake_retry_s: float = Field(0.25, gt=0.0, le=5.0, description="resend interval of the handshake's packets")
     ack_timeout_s: float = Field(2.0, gt=0.0, le=30.0, description="time allowed for the drone's command-ack after a CONFIG")
