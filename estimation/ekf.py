@@ -60,6 +60,9 @@ class EkfSettings(BaseModel):
     navdata_gate: float = Field(30.0, gt=0, description="Mahalanobis² gate for navdata velocity and altitude")
     reinit_after_rejects: int = Field(5, ge=1, description="consecutive rejected fixes that restart the filter on vision")
     vision_timeout_s: float = Field(0.5, gt=0, description="after this without a fix the source reads dead reckoning")
+    video_latency_s: float = Field(
+        0.1, ge=0, le=1.0, description="s from image capture to the frame's reception stamp (subtracted to get the capture time)"
+    )
     history_s: float = Field(1.0, gt=0, description="how far back a late vision fix can be applied at its capture time")
     navdata_update_hz: float = Field(50.0, gt=0, description="navdata updates per second used (higher rates are decimated)")
     initial_velocity_std: float = Field(0.5, gt=0)

@@ -20,12 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from daemon.control.settings import ControlSettings, PidGains
-from daemon.errors import HelideckError
+from daemon.interface import CommandRejected, SetPointOutOfRange
 from estimation.frames import wrap_angle
-
-
-class SetpointError(HelideckError):
-    """A set-point outside the configured limits (or not finite); the message names the axis."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,14 +50,14 @@ class Move:
 
 
 def validate_setpoint(setpoint: Setpoint, settings: ControlSettings) -> Setpoint:
-    """Raise :class:`SetpointError` naming the axis when a set-point is out of bounds."""
+    """Raise :class:`SetPointOutOfRange` naming the axis when a set-point is out of bounds."""
     for axis, value, lo, hi in zip("xyz", setpoint.position, settings.setpoint_min, settings.setpoint_max):
         if not math.isfinite(value):
-            raise SetpointError(f"set-point {axis} is not a finite number")
+            raise CommandRejected(f"set-point {axis} is not a finite number")
         if not lo <= value <= hi:
-            raise SetpointError(f"set-point {axis}={value:.3f} m is outside the limits [{lo}, {hi}] m")
+            raise SetPointOutOfRange(axis, value, lo, hi)
     if not math.isfinite(setpoint.yaw):
-        raise SetpointError("set-point yaw is not a finite number")
+        raise CommandRejected("set-point yaw is not a finite number")
     return Setpoint(setpoint.position, wrap_angle(setpoint.yaw), setpoint.velocity)
 
 

@@ -33,6 +33,9 @@ class ControlSettings(BaseModel):
     setpoint_min: tuple[float, float, float] = Field((-5.0, -5.0, 0.2), description="m, lowest allowed set-point per axis (pad frame)")
     setpoint_max: tuple[float, float, float] = Field((5.0, 5.0, 10.0), description="m, highest allowed set-point per axis")
     max_external_velocity: float = Field(1.0, gt=0, description="m/s; external velocity commands beyond this are refused")
+    max_external_yaw_rate: float = Field(1.0, gt=0, description="rad/s; external yaw-rate commands beyond this are refused")
+    stick_speed: float = Field(0.5, gt=0, description="m/s the set-point moves at full stick in SETPOINT mode")
+    stick_yaw_rate: float = Field(0.8, gt=0, description="rad/s the set-point yaw turns at full stick")
 
     @model_validator(mode="after")
     def _limits_ordered(self) -> "ControlSettings":

@@ -1,0 +1,112 @@
+"""EKF: convergence, latency compensation by state history, deck heave, dead-reckoning fallback."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from estimation.ekf import EkfSettings, PadEkf
+from estimation.fused import EstimateSource, VisionFix
+from tests.flight.helpers import circle_flight, navdata_from, vision_from
+
+NAV_DT = 1 / 50
+VISION_EVERY = 3  # ~16.7 Hz vision
+LATENCY = 0.1
+
+
+def fly(ekf: PadEkf, duration: float, seed: int = 0, vision_until: float | None = None, stamp_at_arrival: bool = False, heave_amp: float = 0.15):
+    """Run the filter over a circle flight; return (truth, estimate) pairs at each navdata step after 3 s."""
+    rng = np.random.default_rng(seed)
+    pending: list[tuple[float, VisionFix]] = []
+    pairs = []
+    n = int(duration / NAV_DT)
+    for i in range(n):
+        t = i * NAV_DT
+        truth = circle_flight(t, heave_amp=heave_amp)
+        ekf.on_navdata(navdata_from(truth, rng))
+        if i % VISION_EVERY == 0 and (vision_until is None or t < vision_until):
+            fix = vision_from(truth, rng)
+            pending.append((t + LATENCY, fix))
+        while pending and pending[0][0] <= t + 1e-9:
+            arrival, fix = pending.pop(0)
+            if stamp_at_arrival:
+                fix = VisionFix(arrival, fix.position, fix.yaw, fix.covariance)
+            ekf.on_vision(fix)
+        if t > 3.0:
+            pairs.append((truth, ekf.estimate(t)))
+    return pairs
+
+
+def rms(pairs, axis):
+    return math.sqrt(np.mean([(est.position[axis] - tr.position[axis]) ** 2 for tr, est in pairs]))
+
+
+def test_converges_and_tracks_a_moving_drone():
+    pairs = fly(PadEkf(EkfSettings()), 12.0)
+    assert rms(pairs, 0) < 0.02 and rms(pairs, 1) < 0.02 and rms(pairs, 2) < 0.02
+    yaw_err = [abs(math.remainder(est.yaw - tr.yaw, 2 * math.pi)) for tr, est in pairs]
+    assert max(yaw_err) < 0.05
+    assert all(est.source is EstimateSource.VISION for _, est in pairs)
+
+
+def test_latency_compensation_beats_stamping_at_arrival():
+    compensated = fly(PadEkf(EkfSettings()), 12.0, seed=3)
+    naive = fly(PadEkf(EkfSettings()), 12.0, seed=3, stamp_at_arrival=True)
+    # The drone moves at ~0.8 m/s: 100 ms of unmodelled latency is ~8 cm of lag.
+    err_c = math.hypot(rms(compensated, 0), rms(compensated, 1))
+    err_n = math.hypot(rms(naive, 0), rms(naive, 1))
+    assert err_c < 0.5 * err_n
+
+
+def test_tracks_deck_heave_separately_from_drone_height():
+    pairs = fly(PadEkf(EkfSettings(heave_period_s=7.0)), 20.0, seed=5, heave_amp=0.2)
+    late = pairs[len(pairs) // 2 :]
+    heave_err = [est.deck_heave - tr.heave for tr, est in late]
+    rate_err = [est.deck_heave_rate - tr.heave_rate for tr, est in late]
+    assert math.sqrt(np.mean(np.square(heave_err))) < 0.05
+    assert math.sqrt(np.mean(np.square(rate_err))) < 0.06
+
+
+def test_falls_back_to_dead_reckoning_with_growing_covariance():
+    pairs = fly(PadEkf(EkfSettings()), 10.0, seed=7, vision_until=6.0)
+    before = [est for tr, est in pairs if tr.t < 6.0]
+    after = [(tr, est) for tr, est in pairs if tr.t > 7.0]
+    assert before[-1].source is EstimateSource.VISION
+    assert all(est.source is EstimateSource.DEAD_RECKONING for _, est in after)
+    stds = [est.horizontal_std for _, est in after]
+    assert stds[-1] > stds[0] > before[-1].horizontal_std  # uncertainty grows honestly
+    tr, est = after[-1]  # 4 s of dead reckoning from good velocities stays close
+    assert np.linalg.norm(est.position[:2] - tr.position[:2]) < 0.3
+    assert est.vision_age_s > 3.5
+
+
+def test_outlier_fix_is_gated_and_consistent_disagreement_reinitialises():
+    ekf = PadEkf(EkfSettings())
+    fly(ekf, 4.0, seed=9)
+    t = 4.0
+    far = VisionFix(t, np.array([3.0, -3.0, 1.0]), 0.0, np.diag([1e-4] * 4))
+    assert ekf.on_vision(far) is False
+    assert ekf.stats.vision_rejected == 1
+    for k in range(EkfSettings().reinit_after_rejects):
+        ekf.on_vision(VisionFix(t + 0.01 * (k + 1), np.array([3.0, -3.0, 1.0]), 0.0, np.diag([1e-4] * 4)))
+    assert ekf.stats.reinitialised == 1
+    assert ekf.estimate(t + 0.06).position[0] == pytest.approx(3.0, abs=0.05)
+
+
+def test_fix_older_than_history_is_dropped_not_misapplied():
+    ekf = PadEkf(EkfSettings(history_s=0.3))
+    fly(ekf, 4.0, seed=11)
+    old = VisionFix(1.0, np.zeros(3), 0.0, np.diag([1e-4] * 4))
+    assert ekf.on_vision(old) is False
+    assert ekf.stats.vision_too_old == 1
+
+
+def test_estimate_does_not_mutate_the_filter():
+    ekf = PadEkf(EkfSettings())
+    fly(ekf, 4.0, seed=2)
+    a = ekf.estimate(4.5)
+    ekf.estimate(9.0)
+    b = ekf.estimate(4.5)
+    assert np.array_equal(a.position, b.position) and np.array_equal(a.covariance, b.covariance)
