@@ -14,6 +14,7 @@ from fastapi.responses import FileResponse
 from pydantic import BaseModel, ConfigDict
 
 from daemon.interface import LandingRequest, Mode, SetPoint, StateSnapshot, VelocityCommand, VisionConfig, VisionProfileUpdate
+from estimation.geometry import PadGeometry
 from web.context import client_key, console
 from web.errors import ErrorBody, error_response
 from web.panels import Panel
@@ -129,3 +130,11 @@ async def recording(request: Request):  # noqa: ANN201 - a file or a JSON error
 @router.get("/panels", response_model=list[Panel], summary="extra console panels to load")
 async def panels(request: Request) -> list[Panel]:
     return request.app.state.panels
+
+
+@router.get("/pad", response_model=PadGeometry, responses={404: {"model": ErrorBody}}, summary="the configured helipad geometry (for the map)")
+async def pad(request: Request):  # noqa: ANN201 - the geometry or a JSON error
+    geometry = request.app.state.pad
+    if geometry is None:
+        return error_response(404, "no pad geometry", "the console was started without the pad configuration")
+    return geometry

@@ -14,6 +14,7 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from daemon.interface import FlightDaemonApi
+from estimation.geometry import PadGeometry
 from web import api, live
 from web.context import ConsoleContext
 from web.errors import install_error_handlers
@@ -25,8 +26,17 @@ from web.settings import WebSettings
 STATIC = Path(__file__).resolve().parent / "static"
 
 
-def create_app(daemon: FlightDaemonApi, settings: WebSettings, *, token: str | None, panel_modules: tuple[str, ...] = PANEL_MODULES) -> FastAPI:
+def create_app(
+    daemon: FlightDaemonApi,
+    settings: WebSettings,
+    *,
+    token: str | None,
+    pad: PadGeometry | None = None,
+    panel_modules: tuple[str, ...] = PANEL_MODULES,
+) -> FastAPI:
     """The console for ``daemon``; ``token`` (None on loopback) guards every /api call.
+
+    ``pad`` (the configured geometry) lets the map draw the helipad to scale.
 
     Raises ConfigError when ``settings.host`` is off loopback without a token.
     """
@@ -40,6 +50,7 @@ def create_app(daemon: FlightDaemonApi, settings: WebSettings, *, token: str | N
         redoc_url=None,
         openapi_url="/api/openapi.json",
     )
+    app.state.pad = pad
     app.state.console = ConsoleContext(daemon=daemon, settings=settings, token=token)
     install_error_handlers(app)
     app.include_router(api.router)

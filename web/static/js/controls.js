@@ -1,0 +1,87 @@
+// Command buttons with confirmation, and the EMERGENCY button bound to the space bar.
+// Emergency never asks: it is sent on the first press, even while a confirmation is open.
+
+import { api } from "./api.js";
+
+const CONFIRM = {
+  takeoff: { title: "Take off?", text: "The drone climbs to its take-off height and hovers.", run: () => api.takeoff() },
+  land: { title: "Land here?", text: "The drone descends where it is, not necessarily on the pad.", run: () => api.land() },
+  landing: { title: "Land on the pad?", text: "The landing planner takes over the set-point and lands on the pad.", run: (planner) => api.landing(planner) },
+  abort: { title: "Abort the landing?", text: "The planner climbs back and hovers; the set-point is held.", run: () => api.abort() },
+};
+
+export class Controls {
+  constructor({ message, dialog, planner }) {
+    this.message = message;
+    this.dialog = dialog;
+    this.planner = planner;
+    this.pendingCommand = null;
+    for (const button of document.querySelectorAll("button[data-command]")) {
+      button.addEventListener("click", () => this.ask(button.dataset.command));
+    }
+    document.getElementById("confirm-ok").addEventListener("click", () => this.confirmed());
+    document.getElementById("confirm-cancel").addEventListener("click", () => this.dialog.close());
+    this.dialog.addEventListener("close", () => { this.pendingCommand = null; this.overlay.hidden = true; });
+    // Not showModal(): a modal dialog makes the rest of the page inert, EMERGENCY included.
+    this.overlay = document.getElementById("overlay");
+    this.overlay.addEventListener("click", () => this.dialog.close());
+    window.addEventListener("keydown", (event) => { if (event.key === "Escape" && this.dialog.open) this.dialog.close(); });
+
+    const stop = document.getElementById("btn-emergency");
+    stop.addEventListener("click", () => this.emergency());
+    // Capture phase: the space bar must not also "click" whatever button has focus.
+    window.addEventListener("keydown", (event) => {
+      if (event.code !== "Space" && event.key !== " ") return;
+      const tag = event.target && event.target.tagName;
+      if (tag === "INPUT" || tag === "TEXTAREA") return;
+      event.preventDefault();
+      event.stopPropagation();
+      if (event.repeat) return;
+      stop.classList.add("pressed");
+      setTimeout(() => stop.classList.remove("pressed"), 150);
+      this.emergency();
+    }, { capture: true });
+    window.addEventListener("keyup", (event) => {
+      if (event.code === "Space" || event.key === " ") { event.preventDefault(); event.stopPropagation(); }
+    }, { capture: true });
+  }
+
+  ask(command) {
+    const spec = CONFIRM[command];
+    this.pendingCommand = command;
+    document.getElementById("confirm-title").textContent = spec.title;
+    const extra = command === "landing" ? ` Planner: ${this.planner.value}.` : "";
+    document.getElementById("confirm-text").textContent = spec.text + extra;
+    this.overlay.hidden = false;
+    this.dialog.show();
+    document.getElementById("confirm-ok").focus();
+  }
+
+  async confirmed() {
+    const command = this.pendingCommand;
+    this.dialog.close();
+    if (!command) return;
+    await this.send(command, () => CONFIRM[command].run(this.planner.value));
+  }
+
+  async emergency() {
+    if (this.dialog.open) this.dialog.close();
+    await this.send("EMERGENCY", () => api.emergency());
+  }
+
+  async send(label, call) {
+    this.say(`${label}…`, "");
+    try {
+      const result = await call();
+      this.say(`${label}: accepted (mode ${result.mode}, phase ${result.phase})`, "ok");
+    } catch (error) {
+      this.say(`${label}: ${error.message}`, "error");
+      if (label === "EMERGENCY") setTimeout(() => this.emergency(), 200); // keep trying: the stop must get through
+    }
+  }
+
+  say(text, kind) {
+    this.message.textContent = text;
+    this.message.className = `message ${kind}`;
+  }
+}
