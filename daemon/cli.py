@@ -17,6 +17,7 @@ from daemon.errors import HelideckError
 COMMANDS: tuple[str, ...] = (
     "bench",
     "pad",
+    "calibrate",
 )
 
 

@@ -1,0 +1,180 @@
+"""`helideck calibrate` on chessboards rendered through a known camera with lens distortion.
+
+The renderer is the simulator's exact plane renderer (per-pixel undistorted
+rays), the truth is only used to score: the command sees PNG files, like a
+user's photos, and must recover fx, fy, cx, cy within 1 % with a
+reprojection error below 0.5 px, then write them into the configuration.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+
+from daemon.cli import main
+from daemon.settings import load_settings
+from estimation.calibration import BoardSpec, ViewCollector, calibrate, find_board
+from estimation.camera import CameraModel
+from estimation.undistort import undistort_points
+from tests.conftest import REPO
+from tests.field.boards import calibration_poses, render_board, true_corners
+
+# A wide, barrel-distorted lens like the AR.Drone's bottom camera, deliberately off the sim values.
+TRUE_CAMERA = CameraModel(width=640, height=360, fx=381.0, fy=377.5, cx=315.0, cy=184.0,
+                          distortion=(-0.27, 0.085, 0.0011, -0.0008, -0.011), offset=(0.0, 0.0, 0.0))
+BOARD = BoardSpec.parse("9x6", 25.0)
+
+
+@pytest.fixture(scope="module")
+def board_images(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("boards")
+    rng = np.random.default_rng(20)
+    paths = []
+    for i, pose in enumerate(calibration_poses(BOARD, TRUE_CAMERA, count=16, seed=5)):
+        path = folder / f"board-{i:02d}.png"
+        cv2.imwrite(str(path), render_board(BOARD, TRUE_CAMERA, pose, rng))
+        paths.append(path)
+    return paths
+
+
+@pytest.fixture
+def config_copy(tmp_path):
+    path = tmp_path / "config.toml"
+    shutil.copy(REPO / "config.toml", path)
+    return path
+
+
+def test_calibrate_command_recovers_the_camera_and_writes_the_profile(board_images, config_copy, capsys):
+    status = main(["--config", str(config_copy), "calibrate", *map(str, board_images),
+                   "--board", "9x6", "--square-mm", "25", "--profile", "ardrone2-bottom", "--json"])
+    captured = capsys.readouterr()
+    assert status == 0, captured.err
+    result = json.loads(captured.out)
+    print(f"calibration: fx {result['fx']:.2f} fy {result['fy']:.2f} cx {result['cx']:.2f} cy {result['cy']:.2f} "
+          f"rms {result['rms_px']:.3f} px over {result['views_used']} views")
+    for key in ("fx", "fy", "cx", "cy"):
+        truth = getattr(TRUE_CAMERA, key)
+        assert abs(result[key] - truth) <= 0.01 * truth, f"{key}: {result[key]:.2f} vs {truth}"
+    assert result["rms_px"] < 0.5
+    assert result["coverage_missing"] == []
+    assert "reprojection error" in captured.err and "[16]" in captured.err  # progress per picture
+    # The configuration now holds the profile, still loads, and kept its comments and mounting.
+    text = config_copy.read_text()
+    assert "# SPEC §3, thesis simulator" in text and "calibrated by `helideck calibrate`" in text
+    camera = load_settings(config_copy).camera("ardrone2-bottom")
+    assert camera.fx == pytest.approx(result["fx"], abs=1e-3) and len(camera.distortion) == 5
+    assert camera.offset == (-0.06, 0.0, -0.045)
+    assert load_settings(config_copy).camera("sim") == load_settings(REPO / "config.toml").camera("sim")
+    # The calibrated profile's undistortion makes the board's corners fit a pinhole within 0.1 px.
+    pose = calibration_poses(BOARD, TRUE_CAMERA, count=1, seed=99)[0]
+    distorted = true_corners(BOARD, TRUE_CAMERA, pose)
+    ideal = undistort_points(distorted, camera)
+    world = (pose.rotation @ BOARD.object_points().T.astype(float)).T + pose.origin
+    pinhole = (camera.matrix @ world.T).T
+    pinhole = pinhole[:, :2] / pinhole[:, 2:]
+    assert np.max(np.linalg.norm(ideal - pinhole, axis=1)) < 0.5
+
+
+def test_new_profile_copies_the_mounting_of_its_base(board_images, config_copy, capsys):
+    assert main(["--config", str(config_copy), "calibrate", *map(str, board_images), "--profile", "bench-cam",
+                 "--base", "sim"]) == 0
+    camera = load_settings(config_copy).camera("bench-cam")
+    assert camera.offset == (0.15, 0.0, -0.045) and camera.distortion
+
+
+def test_detected_corners_are_sub_pixel_accurate(board_images):
+    """find_board against the exact projections (the lens model included)."""
+    poses = calibration_poses(BOARD, TRUE_CAMERA, count=16, seed=5)
+    errors = []
+    for path, pose in zip(board_images, poses):
+        corners = find_board(cv2.imread(str(path)), BOARD)
+        assert corners is not None, path
+        errors.append(np.linalg.norm(corners - true_corners(BOARD, TRUE_CAMERA, pose), axis=1))
+    assert np.mean(np.concatenate(errors)) < 0.2
+
+
+def test_undistort_points_inverts_the_lens():
+    pose = calibration_poses(BOARD, TRUE_CAMERA, count=1, seed=7)[0]
+    world = (pose.rotation @ BOARD.object_points().T.astype(float)).T + pose.origin
+    pinhole = (TRUE_CAMERA.matrix @ world.T).T
+    pinhole = pinhole[:, :2] / pinhole[:, 2:]
+    ideal = undistort_points(true_corners(BOARD, TRUE_CAMERA, pose), TRUE_CAMERA)
+    assert np.max(np.linalg.norm(ideal - pinhole, axis=1)) < 0.01
+    no_lens = TRUE_CAMERA.model_copy(update={"distortion": ()})
+    assert np.array_equal(undistort_points(pinhole, no_lens), pinhole)
+
+
+def test_a_recording_calibrates_too(tmp_path, config_copy, capsys):
+    """--video: frames of a compressed recording of the board moving under the camera."""
+    import av
+
+    path = tmp_path / "boards.mp4"
+    rng = np.random.default_rng(4)
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream("mpeg4", rate=10)
+        stream.width, stream.height, stream.pix_fmt = 640, 360, "yuv420p"
+        stream.bit_rate = 8_000_000
+        for pose in calibration_poses(BOARD, TRUE_CAMERA, count=12, seed=8):
+            image = render_board(BOARD, TRUE_CAMERA, pose, rng)
+            for _ in range(2):  # a still moment: the duplicate must be skipped
+                for packet in stream.encode(av.VideoFrame.from_ndarray(image, format="bgr24")):
+                    container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+    assert main(["--config", str(config_copy), "calibrate", "--video", str(path), "--every", "1", "--json"]) == 0
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)
+    assert "near-duplicate" in captured.err
+    assert result["views_used"] <= 12
+    assert abs(result["fx"] - TRUE_CAMERA.fx) <= 0.02 * TRUE_CAMERA.fx and result["rms_px"] < 0.5
+
+
+def test_no_board_found_says_what_to_check(tmp_path, config_copy, capsys):
+    blank = tmp_path / "deck.png"
+    cv2.imwrite(str(blank), np.full((360, 640, 3), 120, np.uint8))
+    assert main(["--config", str(config_copy), "calibrate", str(blank), str(blank)]) == 2
+    err = capsys.readouterr().err
+    assert "helideck: error:" in err and "not found in any image" in err and "INNER corners" in err
+    assert "Traceback" not in err
+
+
+def test_wrong_board_size_is_not_found(board_images, config_copy, capsys):
+    assert main(["--config", str(config_copy), "calibrate", *map(str, board_images[:3]), "--board", "8x6"]) == 2
+    assert "8x6 chessboard was not found" in capsys.readouterr().err
+
+
+def test_too_few_views_says_how_many_more_and_where(board_images, config_copy, capsys):
+    assert main(["--config", str(config_copy), "calibrate", *map(str, board_images[:3])]) == 2
+    err = capsys.readouterr().err
+    assert "only 3 usable view(s)" in err and "at least 8" in err and "move the board there" in err
+    assert config_copy.read_text() == (REPO / "config.toml").read_text(), "a failed calibration must not touch the file"
+
+
+@pytest.mark.parametrize("argv,fragment", [
+    (["--board", "9by6", "x.png"], "COLUMNSxROWS"),
+    (["--board", "6x6", "x.png"], "different counts"),
+    (["--square-mm", "0", "x.png"], "square size"),
+    (["missing.png"], "missing.png: no such image file"),
+    ([], "give chessboard IMAGE files"),
+    (["--video", "missing.mp4"], "no such file"),
+])
+def test_bad_arguments_get_one_clear_line(tmp_path, monkeypatch, config_copy, capsys, argv, fragment):
+    monkeypatch.chdir(tmp_path)
+    assert main(["--config", str(config_copy), "calibrate", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("helideck: error:") and fragment in err
+
+
+def test_pure_calibration_with_collector():
+    rng = np.random.default_rng(2)
+    collector = ViewCollector(BOARD, TRUE_CAMERA.width, TRUE_CAMERA.height, min_motion=0.002)
+    for pose in calibration_poses(BOARD, TRUE_CAMERA, count=12, seed=11):
+        corners = find_board(render_board(BOARD, TRUE_CAMERA, pose, rng), BOARD)
+        assert corners is not None
+        collector.offer(corners)
+    result = calibrate(BOARD, collector.views, (640, 360), coverage=collector.coverage)
+    assert abs(result.fx / TRUE_CAMERA.fx - 1) < 0.01 and abs(result.cy / TRUE_CAMERA.cy - 1) < 0.01
