@@ -21,6 +21,7 @@ import os
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -53,6 +54,7 @@ class GamepadSettings(BaseModel):
     enabled: bool = True
     poll_hz: float = Field(100.0, gt=0.0, le=1000.0, description="event polls per second")
     dead_zone: float = Field(0.08, ge=0.0, lt=1.0, description="stick deflection read as zero")
+    autoland_planner: Literal["autonomous", "thesis"] = Field("autonomous", description="landing that Start begins")
     axes: GamepadAxes = GamepadAxes()
     buttons: GamepadButtons = GamepadButtons()
 

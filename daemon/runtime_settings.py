@@ -11,6 +11,7 @@ from daemon.vision_worker import VisionWorkerSettings
 
 class DaemonSettings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+    target: Literal["sim", "drone"] = Field("sim", description="what `helideck run` flies without --drone/--sim: the built-in simulator or [driver] host")
     snapshot_hz: float = Field(25.0, ge=20.0, le=100.0, description="telemetry() rate for the console and external controllers")
     transitions_kept: int = Field(30, ge=1, le=1000, description="recent transitions carried in each snapshot")
     shutdown: Literal["land", "hover"] = Field("land", description="what Ctrl-C / SIGTERM does while flying before the process exits")
