@@ -166,7 +166,7 @@ class PaveFramer:
             if len(self._buffer) < min(max(header_size, BASE_HEADER_SIZE), MAX_HEADER_SIZE + 1):
                 return frames
             try:
-                header = PaveHeader.unpack(memoryview(self._buffer)[: max(header_size, BASE_HEADER_SIZE)])
+                header = PaveHeader.unpack(bytes(self._buffer[: max(header_size, BASE_HEADER_SIZE)]))
             except PaveError:
                 self.stats.bad_headers += 1
                 del self._buffer[: len(SIGNATURE)]  # resync: look for the next signature
