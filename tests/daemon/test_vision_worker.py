@@ -108,3 +108,24 @@ async def test_oversized_frame_is_refused_with_a_clear_error() -> None:
     async with VisionWorker(make_centroid, SETTINGS) as worker:
         with pytest.raises(ValueError, match="exceeds the vision slot"):
             worker.submit(np.zeros((720, 1280, 3), np.uint8), FrameMeta(1, 0.0, 0.0, 0.0))
+
+
+async def test_real_pipeline_runs_in_the_worker_on_a_rendered_frame(settings) -> None:
+    """The configured pipeline, built inside the spawned worker from pickled settings, finds the pad."""
+    from daemon.vision_factory import pipeline_factory
+    from drivers.simulator.render import Scene
+    from estimation.frames import body_to_pad
+
+    camera = settings.camera(settings.vision.camera)
+    scene = Scene.build(settings.pad)
+    truth = np.array([0.12, -0.08, 1.4])
+    image = scene.render(camera, truth, body_to_pad(0.0, 0.0, 0.3))
+    async with VisionWorker(pipeline_factory(settings), VisionWorkerSettings(max_width=camera.width, max_height=camera.height)) as worker:
+        worker.submit(image, FrameMeta(1, 5.0, 0.0, 0.0))
+        out = await next_output(worker, timeout=60)
+    assert out.error is None, out.error
+    estimate = out.result.estimate
+    assert estimate is not None, out.result.note
+    assert estimate.timestamp == 5.0
+    assert np.linalg.norm(estimate.position - truth) < 0.05
+    assert out.jpeg is not None
