@@ -25,6 +25,7 @@ from estimation.baseline import BaselineSettings
 from estimation.camera import CameraModel
 from estimation.ekf import EkfSettings
 from estimation.geometry import PadGeometry
+from estimation.tuning import TuningSettings
 from web.settings import WebSettings
 
 CONFIG_ENV = "HELIDECK_CONFIG"
@@ -49,6 +50,7 @@ class Settings(BaseModel):
     gamepad: GamepadSettings
     recorder: RecorderSettings
     sim: SimSettings
+    tuning: TuningSettings
 
     def camera(self, name: str) -> CameraModel:
         try:
