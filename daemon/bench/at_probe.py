@@ -1,0 +1,102 @@
+"""A UDP tap on the AT channel, in its own process: when did the emergency bit hit the wire?
+
+The flight daemon sends its AT commands to the probe, which timestamps
+every datagram on arrival (``time.monotonic``, the same system-wide clock
+the daemon uses), forwards it unchanged to the drone or simulator, and
+reports the arrival time of each datagram whose REF carries the emergency
+bit. Running in a separate process means the measurement does not depend on
+the daemon's own event loop being responsive — the very thing measured.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import multiprocessing.connection
+import re
+import select
+import socket
+import time
+
+EMERGENCY_BIT = 0x100
+_REF = re.compile(rb"AT\*REF=(\d+),(-?\d+)")
+
+
+def _probe_main(listen: socket.socket, forward_to: tuple[str, int], report: mp.connection.Connection, stop: mp.connection.Connection) -> None:
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        while True:
+            ready, _, _ = select.select([listen, stop], [], [], 0.5)
+            if stop in ready:
+                return
+            if listen not in ready:
+                continue
+            data, _addr = listen.recvfrom(65536)
+            arrived = time.monotonic()
+            out.sendto(data, forward_to)
+            for match in _REF.finditer(data):
+                if int(match.group(2)) & EMERGENCY_BIT:
+                    report.send(arrived)
+                    break
+    except (EOFError, OSError, KeyboardInterrupt):
+        return
+    finally:
+        out.close()
+
+
+class AtProbe:
+    """``with AtProbe(("127.0.0.1", sim_at_port)) as probe:`` then point the driver's AT port at ``probe.port``."""
+
+    def __init__(self, forward_to: tuple[str, int]) -> None:
+        self.forward_to = forward_to
+        self._listen = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._listen.bind(("127.0.0.1", 0))
+        self.port: int = self._listen.getsockname()[1]
+        context = mp.get_context("spawn")
+        self._report_r, report_w = context.Pipe(duplex=False)
+        stop_r, self._stop_w = context.Pipe(duplex=False)
+        self._process = context.Process(target=_probe_main, args=(self._listen, forward_to, report_w, stop_r), name="helideck-at-probe", daemon=True)
+        self._process.start()
+        report_w.close()
+        stop_r.close()
+        self._listen.close()  # the child owns it now
+
+    def __enter__(self) -> "AtProbe":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def emergency_times(self) -> list[float]:
+        """Arrival times of emergency-bit datagrams reported since the last call."""
+        times = []
+        while self._report_r.poll():
+            times.append(self._report_r.recv())
+        return times
+
+    def first_emergency_after(self, t0: float, timeout_s: float = 1.0) -> float | None:
+        """Arrival time of the first emergency datagram at or after ``t0`` (blocking up to ``timeout_s``)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            remaining = deadline - time.monotonic()
+            try:
+                has_report = self._report_r.poll(max(0.0, remaining))
+                arrived = self._report_r.recv() if has_report else None
+            except (EOFError, OSError):
+                return None  # the probe process is gone
+            if arrived is not None:
+                if arrived >= t0:
+                    return arrived
+            elif remaining <= 0:
+                return None
+
+    def close(self) -> None:
+        try:
+            self._stop_w.send(b"x")
+        except OSError:
+            pass
+        self._process.join(2.0)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join(1.0)
+        self._stop_w.close()
+        self._report_r.close()
