@@ -26,6 +26,7 @@ from estimation.camera import CameraModel
 from estimation.ekf import EkfSettings
 from estimation.geometry import PadGeometry
 from estimation.tuning import TuningSettings
+from estimation.vision_settings import VisionSettings
 from web.settings import WebSettings
 
 CONFIG_ENV = "HELIDECK_CONFIG"
@@ -38,6 +39,7 @@ class Settings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
     pad: PadGeometry
     cameras: dict[str, CameraModel]
+    vision: VisionSettings
     driver: DriverSettings
     web: WebSettings
     filter: BaselineSettings

@@ -1,0 +1,275 @@
+"""Low-level features: the disc edge and the corners (thesis §4.1.2–4.1.3), plus sub-pixel versions.
+
+The thesis functions (``thesis_*``) follow the text: flood fill + Canny on the
+green mask, Harris on a blurred mask with connected-component centroids refined
+by ``cornerSubPix``, and the 51-px-blur intensity test that keeps corners with
+about 75 % white around them. The default pipeline uses the contour of the
+disc refined to a fraction of a pixel along the edge normal, and the polygon of
+the white H, whose concave vertices are the four inner corners.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from estimation.ellipse import Ellipse
+
+
+# --------------------------------------------------------------------------- thesis §4.1.2
+
+
+def fill_disc(mask: np.ndarray) -> np.ndarray:
+    """The green mask with everything it encloses filled (thesis: floodFill from the top-left corner).
+
+    The background is flood-filled from the image border; whatever it cannot
+    reach (ring, arrow, H inside the disc) becomes part of the solid disc.
+    """
+    h, w = mask.shape
+    padded = np.zeros((h + 2, w + 2), np.uint8)
+    padded[1:-1, 1:-1] = mask
+    flood = padded.copy()
+    cv2.floodFill(flood, None, (0, 0), 255)
+    holes = cv2.bitwise_not(flood)[1:-1, 1:-1]
+    return cv2.bitwise_or(mask, holes)
+
+
+def thesis_edge_points(green_mask: np.ndarray, low: float, high: float, aperture: int) -> np.ndarray:
+    """Canny edge points (x, y) of the filled green disc (Listing 4.3)."""
+    filled = fill_disc(green_mask)
+    edges = cv2.Canny(filled, low, high, apertureSize=aperture)
+    rows, cols = np.nonzero(edges == 255)
+    return np.column_stack((cols, rows)).astype(np.float64)
+
+
+def touches_border(mask: np.ndarray, margin: int = 1) -> bool:
+    """Whether any set pixel lies within ``margin`` of the image border (§4.1.5 method choice)."""
+    if margin <= 0:
+        margin = 1
+    return bool(mask[:margin].any() or mask[-margin:].any() or mask[:, :margin].any() or mask[:, -margin:].any())
+
+
+# --------------------------------------------------------------------------- thesis §4.1.3
+
+
+def thesis_corners(
+    mask: np.ndarray,
+    blur_px: int,
+    block: int,
+    aperture: int,
+    k: float,
+    threshold: float,
+    window_px: int,
+    max_iter: int,
+    eps: float,
+    border_margin_px: int,
+) -> np.ndarray:
+    """Harris corner areas → centroids → ``cornerSubPix`` (Listing 4.6); corners near the border dropped."""
+    if not mask.any():
+        return np.zeros((0, 2))
+    ksize = blur_px | 1
+    image = cv2.GaussianBlur(mask, (ksize, ksize), 0)
+    response = cv2.cornerHarris(np.float32(image), block, aperture, k)
+    peak = float(response.max())
+    if peak <= 0:
+        return np.zeros((0, 2))
+    areas = np.uint8(response > threshold * peak) * 255
+    count, _, _, centroids = cv2.connectedComponentsWithStats(areas)
+    if count <= 1:
+        return np.zeros((0, 2))
+    centroids = np.float32(centroids[1:]).reshape(-1, 1, 2)
+    criteria = (cv2.TERM_CRITERIA_MAX_ITER + cv2.TERM_CRITERIA_EPS, max_iter, eps)
+    corners = cv2.cornerSubPix(image, centroids, (window_px, window_px), (-1, -1), criteria).reshape(-1, 2)
+    h, w = mask.shape
+    m = border_margin_px
+    keep = (corners[:, 0] >= m) & (corners[:, 0] < w - m) & (corners[:, 1] >= m) & (corners[:, 1] < h - m)
+    return corners[keep].astype(np.float64)
+
+
+def local_intensity(mask: np.ndarray, blur_px: int) -> np.ndarray:
+    """Average of the mask around every pixel (the 51-px Gaussian blur of §4.1.3)."""
+    ksize = blur_px | 1
+    return cv2.GaussianBlur(mask, (ksize, ksize), 0)
+
+
+def sample(image: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Values of a single-channel image at (x, y) points, nearest pixel, clipped to the image."""
+    if len(points) == 0:
+        return np.zeros(0)
+    h, w = image.shape[:2]
+    cols = np.clip(np.rint(points[:, 0]).astype(int), 0, w - 1)
+    rows = np.clip(np.rint(points[:, 1]).astype(int), 0, h - 1)
+    return image[rows, cols].astype(np.float64)
+
+
+def inner_corners(corners: np.ndarray, averages: np.ndarray, low: float, high: float) -> np.ndarray:
+    """Keep corners whose surrounding average lies in [low, high] (≈ 75 % white: a 270° corner)."""
+    values = sample(averages, corners)
+    return corners[(values >= low) & (values <= high)]
+
+
+# --------------------------------------------------------------------------- default: sub-pixel disc edge
+
+
+def greenness(image_bgr: np.ndarray) -> np.ndarray:
+    """G − (R + B)/2 as float32: high on the green disc, near zero on grey deck, white and orange's blue-free mix."""
+    return cv2.transform(image_bgr.astype(np.float32), np.array([[-0.5, 1.0, -0.5]], np.float32))
+
+
+def disc_contour(green_mask: np.ndarray, min_area_px: float) -> np.ndarray | None:
+    """Outer contour (N×2, int pixels) of the largest green blob, or None when there is none big enough."""
+    contours, _ = cv2.findContours(green_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None
+    best = max(contours, key=cv2.contourArea)
+    if cv2.contourArea(best) < min_area_px:
+        return None
+    return best.reshape(-1, 2)
+
+
+def hull_mask(contour: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Filled convex hull of a contour: the pad region even when the H is cut by the image border."""
+    mask = np.zeros(shape, np.uint8)
+    cv2.fillConvexPoly(mask, cv2.convexHull(contour.reshape(-1, 1, 2).astype(np.int32)), 255)
+    return mask
+
+
+def green_hull(green_mask: np.ndarray, min_area_px: float, share: float = 0.05) -> np.ndarray | None:
+    """Convex hull of all sizeable green pieces: close above the pad the H and ring cut the disc apart."""
+    contours, _ = cv2.findContours(green_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return None
+    areas = [cv2.contourArea(c) for c in contours]
+    largest = max(areas)
+    if largest < min_area_px:
+        return None
+    points = np.vstack([c.reshape(-1, 2) for c, a in zip(contours, areas) if a >= share * largest])
+    return hull_mask(points, green_mask.shape)
+
+
+def interior_edge_points(contour: np.ndarray, shape: tuple[int, int], margin_px: int = 2) -> np.ndarray:
+    """Contour points that are a real disc edge, not the image border cutting the disc."""
+    h, w = shape
+    c = contour
+    keep = (c[:, 0] >= margin_px) & (c[:, 0] < w - margin_px) & (c[:, 1] >= margin_px) & (c[:, 1] < h - margin_px)
+    return c[keep].astype(np.float64)
+
+
+@dataclass(frozen=True)
+class EdgeProfile:
+    """Sub-pixel edge points and their contrast (inside minus outside level of the scalar image)."""
+
+    points: np.ndarray
+    contrast: np.ndarray
+
+
+def refine_edge_points(
+    scalar: np.ndarray,
+    points: np.ndarray,
+    normals: np.ndarray,
+    half_length_px: float,
+    step_px: float = 0.5,
+    min_contrast: float = 10.0,
+) -> EdgeProfile:
+    """Move each edge point along its outward normal to where the scalar crosses half-way.
+
+    The crossing of the mid level between the inside and outside plateaus is
+    an unbiased edge locator for a blurred step (unlike the gradient peak of
+    an asymmetric profile), and is found by linear interpolation between
+    samples. Points without a clear step (contrast below ``min_contrast``) or
+    with several crossings are dropped.
+    """
+    if len(points) == 0:
+        return EdgeProfile(np.zeros((0, 2)), np.zeros(0))
+    offsets = np.arange(-half_length_px, half_length_px + 1e-9, step_px)
+    xs = (points[:, 0:1] + normals[:, 0:1] * offsets[None, :]).astype(np.float32)
+    ys = (points[:, 1:2] + normals[:, 1:2] * offsets[None, :]).astype(np.float32)
+    prof = cv2.remap(scalar, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+    inside = prof[:, :2].mean(axis=1)
+    outside = prof[:, -2:].mean(axis=1)
+    contrast = inside - outside
+    mid = 0.5 * (inside + outside)
+    above = prof > mid[:, None]
+    # first index where the profile drops from above to below the mid level
+    change = above[:, :-1] & ~above[:, 1:]
+    n_changes = change.sum(axis=1)
+    idx = np.argmax(change, axis=1)
+    rows = np.arange(len(points))
+    p0 = prof[rows, idx]
+    p1 = prof[rows, np.minimum(idx + 1, len(offsets) - 1)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = (p0 - mid) / (p0 - p1)
+    offset = offsets[idx] + np.clip(frac, 0.0, 1.0) * step_px
+    good = (n_changes == 1) & (contrast > min_contrast) & np.isfinite(offset)
+    refined = points + normals * offset[:, None]
+    return EdgeProfile(refined[good], contrast[good])
+
+
+def ellipse_normals(ellipse: Ellipse, points: np.ndarray) -> np.ndarray:
+    """Outward unit normals of the ellipse's conic at (near) the given points."""
+    a, b, c, d, e, _ = ellipse.conic
+    x, y = points[:, 0], points[:, 1]
+    g = np.column_stack((2 * a * x + b * y + d, b * x + 2 * c * y + e))
+    return g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
+
+
+# --------------------------------------------------------------------------- default: the H polygon
+
+
+@dataclass(frozen=True)
+class HPolygon:
+    """Vertices of the white H's outline (sub-pixel), split by convexity; border-cut vertices removed."""
+
+    inner: np.ndarray  # concave vertices: the four inner corners where bar meets legs
+    outer: np.ndarray  # convex vertices: the leg ends
+    centroid: tuple[float, float]
+    area_px: float
+    complete: bool  # the outline does not touch the image border
+
+
+def h_polygon(
+    white_mask: np.ndarray,
+    gray: np.ndarray,
+    min_area_px: float,
+    epsilon_frac: float,
+    window_px: int,
+    within: np.ndarray | None = None,
+) -> HPolygon | None:
+    """Find the H as the largest white blob (inside ``within`` if given) and classify its polygon's vertices."""
+    mask = white_mask if within is None else cv2.bitwise_and(white_mask, within)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None
+    best = max(contours, key=cv2.contourArea)
+    area = float(cv2.contourArea(best))
+    if area < min_area_px:
+        return None
+    perimeter = cv2.arcLength(best, True)
+    poly = cv2.approxPolyDP(best, float(np.clip(epsilon_frac * perimeter, 1.0, 3.0)), True).reshape(-1, 2).astype(np.float64)
+    h, w = mask.shape
+    moments = cv2.moments(best)
+    centroid = (moments["m10"] / moments["m00"], moments["m01"] / moments["m00"]) if moments["m00"] else tuple(poly.mean(axis=0))
+    pts = best.reshape(-1, 2)
+    complete = not bool(((pts[:, 0] <= 1) | (pts[:, 0] >= w - 2) | (pts[:, 1] <= 1) | (pts[:, 1] >= h - 2)).any())
+    if len(poly) < 3:
+        return None
+    prev = np.roll(poly, 1, axis=0)
+    nxt = np.roll(poly, -1, axis=0)
+    cross = (poly[:, 0] - prev[:, 0]) * (nxt[:, 1] - poly[:, 1]) - (poly[:, 1] - prev[:, 1]) * (nxt[:, 0] - poly[:, 0])
+    orientation = np.sign(cv2.contourArea(best.astype(np.float32), oriented=True)) or 1.0
+    # OpenCV's oriented area is negative for clockwise-in-image contours; convex vertices turn with it.
+    convex = np.sign(cross) == orientation
+    margin = 3
+    on_border = (poly[:, 0] < margin) | (poly[:, 0] > w - 1 - margin) | (poly[:, 1] < margin) | (poly[:, 1] > h - 1 - margin)
+    keep = ~on_border
+    # Vertices created where the border cuts the H have a border neighbour; they are not H corners either.
+    keep &= ~(np.roll(on_border, 1) & np.roll(on_border, -1))
+    if keep.any() and window_px > 0:
+        refined = poly.copy()
+        criteria = (cv2.TERM_CRITERIA_MAX_ITER + cv2.TERM_CRITERIA_EPS, 30, 0.01)
+        sel = refined[keep].astype(np.float32).reshape(-1, 1, 2)
+        refined[keep] = cv2.cornerSubPix(gray, sel, (window_px, window_px), (-1, -1), criteria).reshape(-1, 2)
+        poly = refined
+    return HPolygon(poly[keep & ~convex], poly[keep & convex], (float(centroid[0]), float(centroid[1])), area, complete)

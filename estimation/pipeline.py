@@ -1,0 +1,564 @@
+"""The two vision pipelines: the thesis as written (baseline) and our default.
+
+Both take ``(image_bgr, attitude, timestamp)`` — attitude is the navdata
+``(roll, pitch)`` in radians or None — and return a :class:`VisionResult`
+with the body pose in the pad frame, every method's own answer and the
+features for the console. Both are plain objects that pickle, so the daemon
+can run them in a worker process.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from estimation.camera import CameraModel
+from estimation.ellipse import EllipseFitError, fit_ellipse
+from estimation.features import (
+    disc_contour,
+    ellipse_normals,
+    fill_disc,
+    green_hull,
+    greenness,
+    h_polygon,
+    hull_mask,
+    inner_corners,
+    interior_edge_points,
+    local_intensity,
+    refine_edge_points,
+    thesis_corners,
+    thesis_edge_points,
+    touches_border,
+)
+from estimation.frames import wrap_angle
+from estimation.geometry import PadGeometry
+from estimation.hsv import HsvProfile, HsvRange, learn_range, segment, to_hsv
+from estimation.methods import PlanarFeature, arrow_method, corners_method, ellipse_method, thesis_position
+from estimation.pose import (
+    PoseSolveError,
+    Similarity,
+    body_pose_with_covariance,
+    fit_circle,
+    from_level_plane,
+    solve_similarity,
+    to_level_plane,
+)
+from estimation.vision_settings import DefaultVisionSettings, ThesisVisionSettings, VisionSettings
+from estimation.vision_types import METHOD_NAMES, Features, PoseEstimate, VisionResult
+from estimation.yaw import YawMeasurement, correlate_yaw
+
+Attitude = tuple[float, float] | None
+
+
+# --------------------------------------------------------------------------- thesis
+
+
+@dataclass
+class ThesisPipeline:
+    """Thesis §4.1 as written: denoise, segment, three methods, first available by priority (§4.1.5).
+
+    One deviation, for a fair baseline on a ship: the white and orange masks
+    are taken inside the (filled) green disc, because the deck's grey passes
+    the thesis' simulator 'white' box and its yellow lines the 'orange' one;
+    the thesis' Gazebo world had neither.
+    """
+
+    pad: PadGeometry
+    camera: CameraModel
+    profile: HsvProfile
+    params: ThesisVisionSettings
+    name: str = "thesis"
+
+    def process(self, image_bgr: np.ndarray, attitude: Attitude = None, timestamp: float = 0.0) -> VisionResult:
+        p = self.params
+        image = cv2.fastNlMeansDenoisingColored(image_bgr, None, p.denoise_h, p.denoise_h_colour, p.denoise_template_px, p.denoise_search_px)
+        hsv = to_hsv(image)
+        green = segment(hsv, self.profile.green)
+        disc = fill_disc(green)
+        orange = cv2.bitwise_and(segment(hsv, self.profile.orange), disc)
+        white = cv2.bitwise_and(segment(hsv, self.profile.white), disc)
+        green_on_border = touches_border(green)
+        per_method: dict[str, PlanarFeature | None] = {name: None for name in METHOD_NAMES}
+
+        edge_points = thesis_edge_points(green, p.canny_low, p.canny_high, p.canny_aperture) if green.any() else np.zeros((0, 2))
+        fitted = ellipse_method(edge_points)
+        if fitted is not None:
+            per_method["ellipse"] = fitted[0]
+
+        corner_args = (p.corner_blur_px, p.harris_block, p.harris_aperture, p.harris_k, p.harris_threshold, p.subpix_window_px, p.subpix_max_iter, p.subpix_eps, p.border_margin_px)
+        if orange.any() and white.any():
+            inverted = cv2.bitwise_not(orange)
+            orange_corners = inner_corners(
+                thesis_corners(inverted, *corner_args), local_intensity(inverted, p.intensity_blur_px), p.inner_corner_low, p.inner_corner_high
+            )
+            per_method["arrow"] = arrow_method(white, orange_corners, local_intensity(inverted, p.intensity_blur_px), p.inner_corner_ideal, self.pad)
+        if white.any():
+            averages = local_intensity(white, p.intensity_blur_px)
+            corners = inner_corners(thesis_corners(white, *corner_args), averages, p.inner_corner_low, p.inner_corner_high)
+            per_method["corners"] = corners_method(corners, averages, p.white_limit, self.pad)
+
+        estimates = {name: self._estimate(feat, name, timestamp) for name, feat in per_method.items()}
+        chosen = None
+        if estimates["corners"] is not None and green_on_border:
+            chosen = "corners"
+        elif estimates["arrow"] is not None:
+            chosen = "arrow"
+        elif estimates["ellipse"] is not None and not green_on_border:
+            chosen = "ellipse"
+        features = Features(
+            edge_points=edge_points,
+            ellipse_centre=per_method["ellipse"].centre if per_method["ellipse"] else None,
+            arrow_centre=per_method["arrow"].centre if per_method["arrow"] else None,
+            arrow_tip=per_method["arrow"].points[0] if per_method["arrow"] else None,
+            corner_points=np.array(per_method["corners"].points) if per_method["corners"] else np.zeros((0, 2)),
+            corners_centre=per_method["corners"].centre if per_method["corners"] else None,
+            corners_axis=per_method["corners"].axis if per_method["corners"] else None,
+        )
+        return VisionResult(
+            estimates[chosen] if chosen else None, estimates, features, self.name, chosen, "" if chosen else "no method found the pad"
+        )
+
+    def _estimate(self, feature: PlanarFeature | None, name: str, timestamp: float) -> PoseEstimate | None:
+        if feature is None or not feature.radius_px > 1.0:
+            return None
+        x, y, z = thesis_position(feature, self.camera, self.pad)
+        if not (z > 0 and np.isfinite([x, y, z]).all()):
+            return None
+        # The thesis gave no uncertainty; a one-pixel centre/radius error is the honest nominal.
+        f = 0.5 * (self.camera.fx + self.camera.fy)
+        s_xy, s_z = z / f, z / max(feature.radius_px, 1.0)
+        cov = np.diag([s_xy**2, s_xy**2, s_z**2, math.radians(5.0) ** 2 if feature.yaw is not None else math.pi**2 / 3])
+        return PoseEstimate(timestamp, float(x), float(y), float(z), feature.yaw, cov, (name,))
+
+
+# --------------------------------------------------------------------------- default
+
+
+@dataclass
+class _Disc:
+    """The disc found on the level plane: circle (s, t), edge points (px and w), contour region."""
+
+    params: np.ndarray  # s, tx, ty
+    edge_px: np.ndarray
+    edge_w: np.ndarray
+    rms_px: float
+    radius_px: float
+    region: np.ndarray
+    complete: bool
+
+
+@dataclass
+class DefaultPipeline:
+    """Fast, tilt-compensated, all-features pipeline with adaptive colours and full-circle yaw."""
+
+    pad: PadGeometry
+    camera: CameraModel
+    profile: HsvProfile
+    params: DefaultVisionSettings
+    name: str = "default"
+    learned: HsvProfile | None = None
+    _last: PoseEstimate | None = None
+    _last_similarity: Similarity | None = None
+    _model_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    _colour_samples: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.learned is None:
+            self.learned = self.profile
+        pts = [self.pad.h_inner_corners, self.pad.h_outer_corners, np.array([self.pad.arrow_apex])]
+        self._model_points = np.vstack(pts)
+        # Pad points of known colour, for re-learning the colour boxes (away from the arrow's sector).
+        angles = np.linspace(-np.pi, np.pi, 72, endpoint=False)
+        angles = angles[np.abs(angles) > 0.6]
+        unit = np.column_stack((np.cos(angles), np.sin(angles)))
+        xs = np.linspace(-0.4, 0.4, 12) * self.pad.h_leg_length_x
+        self._colour_samples = {
+            "green": unit * (0.5 * (self.pad.arrow_distance + self.pad.disc_radius)),
+            "orange": unit * self.pad.ring_radius,
+            "white": np.array([(x, side * self.pad.h_leg_offset_y) for x in xs for side in (1.0, -1.0)]),
+        }
+
+    @property
+    def focal(self) -> float:
+        return 0.5 * (self.camera.fx + self.camera.fy)
+
+    def reset(self) -> None:
+        """Forget tracking and learned colours (e.g. after a long loss of the pad)."""
+        self.learned = self.profile
+        self._last = None
+        self._last_similarity = None
+
+    # -- the frame
+
+    def process(self, image_bgr: np.ndarray, attitude: Attitude = None, timestamp: float = 0.0) -> VisionResult:
+        prm = self.params
+        roll, pitch = attitude if attitude is not None else (0.0, 0.0)
+        att_sigma = math.radians(prm.attitude_sigma_deg if attitude is not None else prm.free_tilt_sigma_deg)
+        hsv = to_hsv(image_bgr)
+        disc = None
+        profile = self.learned
+        for colour in (profile.green, _relaxed(profile.green)):
+            green = segment(hsv, colour)
+            disc = self._find_disc(image_bgr, green, roll, pitch)
+            if disc is not None:
+                break
+        region = disc.region if disc is not None else None
+        if region is None:
+            # Close above the pad the disc edge may be out of view: the H alone can still be used.
+            region = green_hull(segment(hsv, profile.green), prm.min_disc_area_px)
+        if region is None:
+            return self._nothing("no green disc in view")
+        # Everything after the green mask only looks inside the pad's region of the frame.
+        rx, ry, rw, rh = cv2.boundingRect(region)
+        roi = (slice(ry, ry + rh), slice(rx, rx + rw))
+        gray = np.zeros(region.shape, np.uint8)
+        gray[roi] = cv2.cvtColor(image_bgr[roi], cv2.COLOR_BGR2GRAY)
+        white = np.zeros_like(region)
+        orange = np.zeros_like(region)
+        white[roi] = cv2.bitwise_and(segment(hsv[roi], profile.white), region[roi])
+        orange[roi] = cv2.bitwise_and(segment(hsv[roi], profile.orange), region[roi])
+
+        per_method: dict[str, PoseEstimate | None] = {name: None for name in METHOD_NAMES}
+        circle_sim: Similarity | None = None
+        yaw_meas = None
+        if disc is not None:
+            circle_sim = self._circle_similarity(disc)
+            if disc.radius_px >= prm.yaw_min_disc_radius_px and (orange.any() or white.any()):
+                evidence_o, evidence_w = _evidence(image_bgr, roi)
+                yaw_meas = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins)
+                yaw_meas = self._resolve_half_turn(yaw_meas, timestamp)
+            if yaw_meas is None and (orange.any() or white.any()) is False and disc.radius_px >= 3 * prm.yaw_min_disc_radius_px:
+                return self._nothing("green disc without ring or H: not the pad")
+            per_method["ellipse"] = self._estimate(circle_sim, roll, pitch, att_sigma, False, timestamp, ("ellipse",), disc.rms_px)
+            if yaw_meas is not None:
+                with_yaw = Similarity(circle_sim.scale, yaw_meas.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, yaw_meas.sigma), circle_sim.rms)
+                per_method["arrow"] = self._estimate(with_yaw, roll, pitch, att_sigma, True, timestamp, ("arrow",), disc.rms_px)
+
+        # Point features: hypotheses from the disc + correlation, the H polygon, and tracking, tried in
+        # that order; each is scored by how many model corners it predicts where the image has one.
+        disc_hyp = None
+        if circle_sim is not None and yaw_meas is not None:
+            disc_hyp = Similarity(circle_sim.scale, yaw_meas.yaw, circle_sim.tx, circle_sim.ty, circle_sim.covariance, 0.0)
+
+        def hypotheses():
+            if disc_hyp is not None:
+                yield disc_hyp
+            polygon = h_polygon(white, gray, 12.0, 0.015, 0) if white.any() else None
+            hint = yaw_meas.yaw if yaw_meas is not None else (self._last.yaw if self._last is not None and self._last.yaw is not None else None)
+            if polygon is not None and len(polygon.inner) == 4:
+                yield from _hypotheses_from_inner_corners(polygon.inner, self.pad, self.camera, roll, pitch, hint)
+            if self._last_similarity is not None and self._last is not None and timestamp - self._last.timestamp < 0.5:
+                yield self._last_similarity
+
+        best_points, best_hyp = None, None
+        best_score = -1.0
+        for hyp in hypotheses():
+            if circle_sim is not None and not _agrees(hyp, circle_sim, disc.radius_px, self.pad.disc_radius):
+                continue
+            matched = self._refine_points(gray, hyp, roll, pitch)
+            if matched is None or (len(matched[0]) < 3 and hyp is not disc_hyp):
+                continue
+            score = len(matched[0]) + (0.5 if hyp is disc_hyp else 0.0)
+            if score > best_score:
+                best_score, best_points, best_hyp = score, matched, hyp
+            if hyp is disc_hyp and len(matched[0]) >= 4:
+                break  # the disc and the pattern agree with enough corners: no need to search further
+        sigma_pt = prm.corner_sigma_px / self.focal
+        sigma_edge = prm.edge_sigma_px / self.focal
+        corner_sim = None
+        if best_points is not None and len(best_points[0]) >= 2:
+            try:
+                corner_sim = solve_similarity(best_points[0], best_points[1], sigma_pt, np.zeros((0, 2)), self.pad.disc_radius, sigma_edge)
+                per_method["corners"] = self._estimate(corner_sim, roll, pitch, att_sigma, True, timestamp, ("corners",), corner_sim.rms * prm.corner_sigma_px)
+            except PoseSolveError:
+                corner_sim = None
+
+        fused_sim, used = None, ()
+        if best_points is not None and len(best_points[0]) >= 1 and (disc is not None or len(best_points[0]) >= 2):
+            edge_w = disc.edge_w if disc is not None else np.zeros((0, 2))
+            start = corner_sim or best_hyp
+            try:
+                fused_sim = solve_similarity(best_points[0], best_points[1], sigma_pt, edge_w, self.pad.disc_radius, sigma_edge, initial=start)
+                used = ("ellipse", "corners") if disc is not None else ("corners",)
+                if yaw_meas is not None:
+                    used += ("arrow",)
+            except PoseSolveError:
+                fused_sim = None
+        if fused_sim is not None and yaw_meas is not None and len(best_points[0]) < 4:
+            # Few corners: let the whole-pattern yaw share the vote.
+            fused_sim = _fuse_yaw(fused_sim, yaw_meas.yaw, yaw_meas.sigma)
+        if fused_sim is None and yaw_meas is not None:
+            fused_sim = Similarity(circle_sim.scale, yaw_meas.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, yaw_meas.sigma), circle_sim.rms)
+            used = ("ellipse", "arrow")
+        yaw_observed = fused_sim is not None
+        if fused_sim is None and circle_sim is not None:
+            fused_sim, used = circle_sim, ("ellipse",)
+        if fused_sim is None:
+            return self._nothing("pad seen but no usable features", per_method)
+        residual = disc.rms_px if disc is not None else 0.0
+        estimate = self._estimate(fused_sim, roll, pitch, att_sigma, yaw_observed, timestamp, used, residual)
+        if estimate is None:
+            return self._nothing("pose out of range", per_method)
+        if yaw_observed:
+            self._last, self._last_similarity = estimate, fused_sim
+        if disc is not None and prm.adaptive.enabled and disc.rms_px < prm.adaptive.min_confidence_px and yaw_observed:
+            self._learn(hsv, fused_sim, roll, pitch)
+        features = self._features(disc, best_points, fused_sim, roll, pitch, yaw_observed, per_method)
+        return VisionResult(estimate, per_method, features, self.name, "fused")
+
+    # -- pieces
+
+    def _resolve_half_turn(self, meas: YawMeasurement | None, timestamp: float) -> YawMeasurement | None:
+        """Keep the correlation's yaw when the arrow decided it; otherwise let tracking pick between the H's twins."""
+        if meas is None or meas.peak < 0.3:
+            return None  # no clear pattern: not our pad
+        if meas.margin > 0.02:
+            return meas
+        last = self._last
+        if last is None or last.yaw is None or timestamp - last.timestamp > 1.0:
+            return None
+        pick = min((meas.yaw, meas.alternative), key=lambda y: abs(wrap_angle(y - last.yaw)))
+        return YawMeasurement(pick, meas.sigma, meas.peak, meas.margin, meas.alternative)
+
+    def _nothing(self, why: str, per_method: dict | None = None) -> VisionResult:
+        return VisionResult(None, per_method or {name: None for name in METHOD_NAMES}, Features(), self.name, None, why)
+
+    def _find_disc(self, image_bgr: np.ndarray, green: np.ndarray, roll: float, pitch: float) -> _Disc | None:
+        prm = self.params
+        contour = disc_contour(green, prm.min_disc_area_px)
+        if contour is None:
+            return None
+        h, w = green.shape
+        candidates = interior_edge_points(contour, (h, w))
+        if len(candidates) < 12:
+            return None
+        if len(candidates) > prm.edge_points_max:
+            candidates = candidates[np.linspace(0, len(candidates) - 1, prm.edge_points_max).astype(int)]
+        try:
+            ellipse = fit_ellipse(candidates)
+        except EllipseFitError:
+            return None
+        if not (ellipse.minor > 0.3 * ellipse.major and ellipse.major < 4 * max(h, w)):
+            return None
+        x, y, bw, bh = cv2.boundingRect(contour.reshape(-1, 1, 2))
+        m = int(math.ceil(prm.edge_search_px)) + 3
+        x0, y0, x1, y1 = max(0, x - m), max(0, y - m), min(w, x + bw + m), min(h, y + bh + m)
+        scalar = greenness(image_bgr[y0:y1, x0:x1])
+        # Contour pixels are the disc's outermost pixels; the edge is about half a pixel further out.
+        normals = ellipse_normals(ellipse, candidates)
+        start = candidates + 0.5 * normals - (x0, y0)
+        refined = refine_edge_points(scalar, start, normals, prm.edge_search_px)
+        if len(refined.points) < 12:
+            return None
+        edge_px = refined.points + (x0, y0)
+        # The disc's rim borders deck or sea; a green edge against the orange ring or the white H is
+        # an inner edge (close above the pad) and must not be fitted as the rim.
+        outside = _sample_bgr(image_bgr, edge_px + 2.0 * ellipse_normals(ellipse, edge_px))
+        rim = ((outside[:, 2] - outside[:, 0]) < 100) & (outside.min(axis=1) < 180)
+        edge_px = edge_px[rim]
+        edge_w = to_level_plane(edge_px, self.camera, roll, pitch)
+        ok = np.isfinite(edge_w).all(axis=1)
+        edge_px, edge_w = edge_px[ok], edge_w[ok]
+        if len(edge_w) < 12:
+            return None
+        try:
+            params, res = fit_circle(edge_w, self.pad.disc_radius)
+            for _ in range(2):
+                inl = np.abs(res) * self.focal < prm.edge_outlier_px
+                if inl.sum() < 12:
+                    return None
+                edge_px, edge_w = edge_px[inl], edge_w[inl]
+                params, res = fit_circle(edge_w, self.pad.disc_radius)
+        except PoseSolveError:
+            return None
+        rms_px = float(np.sqrt(np.mean(res**2))) * self.focal
+        radius_px = params[0] * self.pad.disc_radius * self.focal
+        if rms_px > 1.0 or not (0.02 < params[0] < 20.0):
+            return None
+        region = hull_mask(contour, (h, w))
+        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
+
+    def _circle_similarity(self, disc: _Disc) -> Similarity:
+        s, tx, ty = disc.params
+        r = self.pad.disc_radius
+        # Gauss–Newton covariance of (s, tx, ty) from the edge geometry.
+        d = disc.edge_w - (tx, ty)
+        dist = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
+        jac = np.column_stack((-np.full(len(d), r), -d[:, 0] / dist, -d[:, 1] / dist))
+        sigma = max(self.params.edge_sigma_px, disc.rms_px) / self.focal
+        try:
+            c3 = np.linalg.inv(jac.T @ jac) * sigma**2
+        except np.linalg.LinAlgError:
+            c3 = np.eye(3)
+        cov = np.zeros((4, 4))
+        idx = [0, 2, 3]
+        cov[np.ix_(idx, idx)] = c3
+        yaw = self._last.yaw if self._last is not None and self._last.yaw is not None else 0.0
+        cov[1, 1] = (math.pi**2) / 3
+        return Similarity(float(s), yaw, float(tx), float(ty), cov, disc.rms_px / self.params.edge_sigma_px)
+
+    def _estimate(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, timestamp: float, methods: tuple[str, ...], residual_px: float) -> PoseEstimate | None:
+        pose, cov = body_pose_with_covariance(sim, roll, pitch, att_sigma, self.camera, yaw_observed, math.pi / math.sqrt(3))
+        if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
+            return None
+        return PoseEstimate(timestamp, float(pose[0]), float(pose[1]), float(pose[2]), float(pose[3]) if yaw_observed else None, cov, methods, float(residual_px))
+
+    def _refine_points(self, gray: np.ndarray, hyp: Similarity, roll: float, pitch: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Project the model's point features with a hypothesis, refine them in the image, keep those that agree."""
+        prm = self.params
+        leg_px = self.pad.h_leg_width_y * hyp.scale * self.focal
+        window = min(prm.corner_window_px, int((leg_px - 1) // 2))
+        if window < 2:
+            return None
+        predicted = from_level_plane(hyp.apply(self._model_points), self.camera, roll, pitch)
+        h, w = gray.shape
+        margin = window + 2
+        ok = np.isfinite(predicted).all(axis=1)
+        ok &= (predicted[:, 0] >= margin) & (predicted[:, 0] < w - margin) & (predicted[:, 1] >= margin) & (predicted[:, 1] < h - margin)
+        if ok.sum() < 1:
+            return None
+        criteria = (cv2.TERM_CRITERIA_MAX_ITER + cv2.TERM_CRITERIA_EPS, 30, 0.005)
+        start = predicted[ok].astype(np.float32).reshape(-1, 1, 2)
+        refined = cv2.cornerSubPix(gray, start.copy(), (window, window), (-1, -1), criteria).reshape(-1, 2).astype(np.float64)
+        moved = np.hypot(*(refined - predicted[ok]).T)
+        agree = moved < prm.corner_outlier_px
+        if agree.sum() < 1:
+            return None
+        model = self._model_points[ok][agree]
+        w_pts = to_level_plane(refined[agree], self.camera, roll, pitch)
+        return model, w_pts
+
+    def _learn(self, hsv: np.ndarray, sim: Similarity, roll: float, pitch: float) -> None:
+        """Re-learn the colour boxes from pixels the confident pose says are green, orange or white."""
+        prm = self.params.adaptive
+        px_per_m = sim.scale * self.focal
+        # Sample only where each colour is at least a few pixels wide, so no pixel straddles an edge.
+        wide = {
+            "green": (self.pad.disc_radius - self.pad.arrow_distance) * px_per_m >= 4,
+            "orange": self.pad.ring_width * px_per_m >= 4,
+            "white": self.pad.h_leg_width_y * px_per_m >= 4,
+        }
+        current = {"green": self.learned.green, "orange": self.learned.orange, "white": self.learned.white}
+        h, w = hsv.shape[:2]
+        for name, pts in self._colour_samples.items():
+            if not wide[name]:
+                continue
+            pix = from_level_plane(sim.apply(pts), self.camera, roll, pitch)
+            pix = pix[np.isfinite(pix).all(axis=1)]
+            pix = pix[(pix[:, 0] >= 0) & (pix[:, 0] <= w - 1) & (pix[:, 1] >= 0) & (pix[:, 1] <= h - 1)]
+            if len(pix) < 20:
+                continue
+            values = hsv[np.rint(pix[:, 1]).astype(int), np.rint(pix[:, 0]).astype(int)]
+            current[name] = learn_range(values, current[name], prm.rate, prm.spread, prm.min_width)
+        self.learned = HsvProfile(**current)
+
+    def _features(self, disc, points, sim, roll, pitch, yaw_observed, per_method) -> Features:
+        centre = from_level_plane(np.array([[sim.tx, sim.ty]]), self.camera, roll, pitch)[0]
+        axis = None
+        if yaw_observed:
+            tip = from_level_plane(sim.apply(np.array([[self.pad.arrow_distance, 0.0]])), self.camera, roll, pitch)[0]
+            axis = (float(tip[0] - centre[0]), float(tip[1] - centre[1]))
+        corner_px = from_level_plane(points[1], self.camera, roll, pitch) if points is not None else np.zeros((0, 2))
+        return Features(
+            edge_points=disc.edge_px if disc is not None else np.zeros((0, 2)),
+            ellipse_centre=(float(centre[0]), float(centre[1])) if disc is not None else None,
+            arrow_centre=(float(centre[0]), float(centre[1])) if per_method.get("arrow") else None,
+            arrow_tip=(float(centre[0] + axis[0]), float(centre[1] + axis[1])) if per_method.get("arrow") and axis else None,
+            corner_points=corner_px,
+            corners_centre=(float(centre[0]), float(centre[1])) if per_method.get("corners") else None,
+            corners_axis=axis if per_method.get("corners") else None,
+            fused_centre=(float(centre[0]), float(centre[1])),
+            fused_axis=axis,
+        )
+
+
+def _sample_bgr(image_bgr: np.ndarray, points: np.ndarray) -> np.ndarray:
+    h, w = image_bgr.shape[:2]
+    cols = np.clip(np.rint(points[:, 0]).astype(int), 0, w - 1)
+    rows = np.clip(np.rint(points[:, 1]).astype(int), 0, h - 1)
+    return image_bgr[rows, cols].astype(np.float64)
+
+
+def _relaxed(colour: HsvRange) -> HsvRange:
+    """The same hue, with saturation and value opened wide: a second look after a lighting change."""
+    return HsvRange(h=colour.h, s=(max(0.0, colour.s[0] - 45.0), 100.0), v=(max(0.0, colour.v[0] - 12.0), min(100.0, colour.v[1] + 30.0)))
+
+
+def _evidence(image_bgr: np.ndarray, roi: tuple[slice, slice]) -> tuple[np.ndarray, np.ndarray]:
+    """Orange evidence R − B and white evidence min(B, G, R) inside ``roi``, float32.
+
+    No colour box is involved, so a lighting change scales the evidence but cannot switch it off.
+    """
+    b, g, r = cv2.split(image_bgr[roi])
+    orange = np.zeros(image_bgr.shape[:2], np.float32)
+    white = np.zeros(image_bgr.shape[:2], np.float32)
+    orange[roi] = cv2.subtract(r, b)
+    white[roi] = cv2.min(cv2.min(b, g), r)
+    return orange, white
+
+
+def _agrees(hyp: Similarity, circle: Similarity, radius_px: float, disc_radius: float) -> bool:
+    """A point-feature hypothesis must put the pad where the disc edge says it is (2 % scale, 3 px)."""
+    if abs(hyp.scale / circle.scale - 1.0) > 0.02:
+        return False
+    shift = math.hypot(hyp.tx - circle.tx, hyp.ty - circle.ty) / circle.scale  # metres on the pad
+    return shift * radius_px / disc_radius < 3.0 * max(1.0, radius_px / 100.0)
+
+
+def _with_yaw_var(cov: np.ndarray, sigma: float) -> np.ndarray:
+    out = cov.copy()
+    out[1, :] = 0.0
+    out[:, 1] = 0.0
+    out[1, 1] = sigma**2
+    return out
+
+
+def _fuse_yaw(sim: Similarity, yaw: float, sigma: float) -> Similarity:
+    var_a = sim.covariance[1, 1]
+    var_b = sigma**2
+    k = var_a / (var_a + var_b)
+    fused = sim.yaw + k * wrap_angle(yaw - sim.yaw)
+    cov = sim.covariance.copy()
+    cov[1, 1] = var_a * (1 - k)
+    return Similarity(sim.scale, fused, sim.tx, sim.ty, cov, sim.rms)
+
+
+def _hypotheses_from_inner_corners(corners_px: np.ndarray, pad: PadGeometry, camera: CameraModel, roll: float, pitch: float, hint: float | None) -> list[Similarity]:
+    """The four inner corners give the pose up to the H's half-turn symmetry; return both (nearest the hint first)."""
+    w = to_level_plane(corners_px, camera, roll, pitch)
+    if not np.isfinite(w).all():
+        return []
+    centre = w.mean(axis=0)
+    # Order the corners by angle about their centre, then try the 4 cyclic assignments of the model.
+    order = np.argsort(np.arctan2(w[:, 1] - centre[1], w[:, 0] - centre[0]))
+    w = w[order]
+    model = pad.h_inner_corners
+    m_order = np.argsort(np.arctan2(model[:, 1], model[:, 0]))
+    model = model[m_order]
+    results = []
+    for shift in range(4):
+        for mirror in (False,):
+            idx = np.roll(np.arange(4), shift)
+            try:
+                sim = solve_similarity(model[idx], w, 1.0, np.zeros((0, 2)), pad.disc_radius, 1.0)
+            except PoseSolveError:
+                continue
+            err = np.abs(sim.apply(model[idx]) - w).max() / sim.scale
+            if err < 0.3 * pad.h_bar_width_x:
+                results.append(sim)
+    if hint is not None:
+        results.sort(key=lambda s: abs(wrap_angle(s.yaw - hint)))
+    return results
+
+
+def build_pipeline(name: str, settings_vision: VisionSettings, pad: PadGeometry, camera: CameraModel, profile: str | None = None) -> ThesisPipeline | DefaultPipeline:
+    """The named pipeline with the configured colour profile (``profile`` overrides ``[vision] profile``)."""
+    hsv = settings_vision.hsv_profiles[profile or settings_vision.profile]
+    if name == "thesis":
+        return ThesisPipeline(pad, camera, hsv, settings_vision.thesis)
+    if name == "default":
+        return DefaultPipeline(pad, camera, hsv, settings_vision.default)
+    raise ValueError(f"unknown pipeline {name!r} (default, thesis)")

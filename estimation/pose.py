@@ -1,0 +1,329 @@
+"""From pixels to the body pose in the pad frame (thesis §4.1.6, made exact).
+
+The thesis assumed a level camera and a level pad. We instead rotate every
+bearing ray by the navdata roll and pitch into a *level, yaw-free* frame Y
+(``R_YB = Ry(pitch)·Rx(roll)``; L is Y turned by the unknown yaw). On the
+virtual level image plane of Y (coordinates ``w = r_xy / -r_z``) the pad
+plane maps by a pure similarity::
+
+    w = s · Rz(-yaw) · P_L + t,      s = 1 / h,   t = -s · c_Y
+
+(h the camera height above the pad, c_Y the camera position in Y). So the
+disc edge is an exact circle of radius ``s·R`` about ``t`` and every pad
+point feature is a linear function of ``(α, β, tx, ty) = (s cos ψ, s sin ψ, t)``.
+One small weighted least-squares problem then fuses all features; the pixels
+themselves are never rotated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from estimation.camera import CameraModel
+from estimation.frames import body_to_pad, rot_x, rot_y, rot_z, wrap_angle
+
+
+class PoseSolveError(ValueError):
+    """The features do not determine a pose (too few, degenerate, or diverged)."""
+
+
+# --------------------------------------------------------------------------- rays
+
+
+def normalized_points(pixels: np.ndarray, camera: CameraModel) -> np.ndarray:
+    """Undistorted normalised image coordinates (x/z, y/z) of pixels (N×2)."""
+    pts = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    if camera.distortion and np.any(camera.dist_coeffs):
+        return cv2.undistortPoints(pts.reshape(-1, 1, 2), camera.matrix, camera.dist_coeffs).reshape(-1, 2)
+    return np.column_stack(((pts[:, 0] - camera.cx) / camera.fx, (pts[:, 1] - camera.cy) / camera.fy))
+
+
+def level_rotation(roll: float, pitch: float, camera: CameraModel) -> np.ndarray:
+    """R_YC: camera vectors expressed in the level, yaw-free frame Y."""
+    return rot_y(pitch) @ rot_x(roll) @ camera.r_bc
+
+
+def to_level_plane(pixels: np.ndarray, camera: CameraModel, roll: float, pitch: float) -> np.ndarray:
+    """Pixels → coordinates on the level virtual image plane of frame Y (N×2).
+
+    Rays pointing at or above the horizon cannot meet the pad and come back as NaN.
+    """
+    n = normalized_points(pixels, camera)
+    rays = np.column_stack((n, np.ones(len(n)))) @ level_rotation(roll, pitch, camera).T
+    down = -rays[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = rays[:, :2] / down[:, None]
+    w[down <= 1e-6] = np.nan
+    return w
+
+
+def from_level_plane(w: np.ndarray, camera: CameraModel, roll: float, pitch: float) -> np.ndarray:
+    """Inverse of :func:`to_level_plane`: level-plane coordinates → pixels (no distortion model)."""
+    w = np.asarray(w, dtype=np.float64).reshape(-1, 2)
+    rays = np.column_stack((w, -np.ones(len(w)))) @ level_rotation(roll, pitch, camera)  # R_YC^T r
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = rays[:, 0] / rays[:, 2]
+        y = rays[:, 1] / rays[:, 2]
+    pix = np.column_stack((camera.fx * x + camera.cx, camera.fy * y + camera.cy))
+    if camera.distortion and np.any(camera.dist_coeffs):
+        pts = np.column_stack((x, y, np.ones_like(x)))
+        pix = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), camera.matrix, camera.dist_coeffs)[0].reshape(-1, 2)
+    pix[rays[:, 2] <= 1e-9] = np.nan
+    return pix
+
+
+def project_pad_points(points_xy: np.ndarray, camera: CameraModel, position: np.ndarray, r_lb: np.ndarray) -> np.ndarray:
+    """Pixels of pad-plane points (N×2, metres in L) seen from a body pose; for annotation and tests."""
+    pts = np.column_stack((np.asarray(points_xy, float).reshape(-1, 2), np.zeros(len(points_xy))))
+    r_lc = r_lb @ camera.r_bc
+    centre = np.asarray(position, float) + r_lb @ camera.offset_vector
+    cam = (pts - centre) @ r_lc
+    pix, _ = cv2.projectPoints(cam, np.zeros(3), np.zeros(3), camera.matrix, camera.dist_coeffs)
+    return pix.reshape(-1, 2)
+
+
+# --------------------------------------------------------------------------- the similarity
+
+
+@dataclass(frozen=True)
+class Similarity:
+    """Pad plane → level image plane: ``w = s·Rz(-yaw)·P + t``, with its 4×4 covariance over (s, yaw, tx, ty)."""
+
+    scale: float
+    yaw: float
+    tx: float
+    ty: float
+    covariance: np.ndarray
+    rms: float  # weighted RMS residual, in units of the a-priori sigma
+
+    def apply(self, points_xy: np.ndarray) -> np.ndarray:
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        p = np.asarray(points_xy, float).reshape(-1, 2)
+        return self.scale * np.column_stack((c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1])) + (self.tx, self.ty)
+
+    def invert(self, w: np.ndarray) -> np.ndarray:
+        """Level-plane coordinates → pad-plane points in L."""
+        q = (np.asarray(w, float).reshape(-1, 2) - (self.tx, self.ty)) / self.scale
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return np.column_stack((c * q[:, 0] - s * q[:, 1], s * q[:, 0] + c * q[:, 1]))
+
+
+def fit_circle(w: np.ndarray, radius_m: float, weights: np.ndarray | None = None, iterations: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """Geometric circle fit on the level plane: ``|w - t| = s·R``.
+
+    Returns ``(params (s, tx, ty), residuals)``. Starts from the algebraic
+    (Kåsa) solution, then Gauss–Newton on the true distances.
+    """
+    w = np.asarray(w, float)
+    if len(w) < 3:
+        raise PoseSolveError("a circle needs at least 3 edge points")
+    wt = np.ones(len(w)) if weights is None else np.asarray(weights, float)
+    a = np.column_stack((w[:, 0], w[:, 1], np.ones(len(w))))
+    b = (w**2).sum(axis=1)
+    sol, *_ = np.linalg.lstsq(a * wt[:, None], b * wt, rcond=None)
+    tx, ty = sol[0] / 2, sol[1] / 2
+    r2 = sol[2] + tx * tx + ty * ty
+    if not r2 > 0:
+        raise PoseSolveError("edge points do not lie on a circle")
+    params = np.array([math.sqrt(r2) / radius_m, tx, ty])
+    jac = np.empty((len(w), 3))
+    jac[:, 0] = -radius_m
+    for _ in range(iterations):
+        d = w - params[1:]
+        dist = np.hypot(d[:, 0], d[:, 1])
+        res = dist - params[0] * radius_m
+        safe = np.maximum(dist, 1e-12)
+        jac[:, 1] = -d[:, 0] / safe
+        jac[:, 2] = -d[:, 1] / safe
+        jw = jac * wt[:, None]
+        try:
+            step = np.linalg.solve(jw.T @ jw, -(jw.T @ (res * wt)))
+        except np.linalg.LinAlgError:
+            raise PoseSolveError("edge points do not determine a circle") from None
+        params = params + step
+        if np.abs(step).max() < 1e-10 * max(1.0, abs(params[0])):
+            break
+    d = w - params[1:]
+    res = np.hypot(d[:, 0], d[:, 1]) - params[0] * radius_m
+    if not (params[0] > 0 and np.all(np.isfinite(params))):
+        raise PoseSolveError("circle fit diverged")
+    return params, res
+
+
+def solve_similarity(
+    model_xy: np.ndarray,
+    points_w: np.ndarray,
+    point_sigma: float,
+    edge_w: np.ndarray,
+    edge_radius_m: float,
+    edge_sigma: float,
+    initial: Similarity | None = None,
+    iterations: int = 8,
+) -> Similarity:
+    """Weighted Gauss–Newton over (α, β, tx, ty) using point matches and disc edge points together.
+
+    ``model_xy`` (N×2, pad frame) ↔ ``points_w`` (N×2, level plane) need at
+    least two distinct points, or one point plus a disc edge. Sigmas are in
+    level-plane units (pixels / f).
+    """
+    model_xy = np.asarray(model_xy, float).reshape(-1, 2)
+    points_w = np.asarray(points_w, float).reshape(-1, 2)
+    edge_w = np.asarray(edge_w, float).reshape(-1, 2)
+    n_pts, n_edge = len(model_xy), len(edge_w)
+    if n_pts + (1 if n_edge >= 5 else 0) < 2 or n_pts == 0:
+        raise PoseSolveError("the full planar pose needs two point features, or one and the disc edge")
+    if initial is None:
+        if n_pts >= 2:
+            initial = _similarity_from_points(model_xy, points_w)
+        else:
+            raise PoseSolveError("no starting pose for one point feature")
+    q = np.array([initial.scale * math.cos(initial.yaw), initial.scale * math.sin(initial.yaw), initial.tx, initial.ty])
+    for _ in range(iterations):
+        res, jac = _similarity_residuals(q, model_xy, points_w, point_sigma, edge_w, edge_radius_m, edge_sigma)
+        try:
+            step = np.linalg.solve(jac.T @ jac, -(jac.T @ res))
+        except np.linalg.LinAlgError:
+            raise PoseSolveError("features are degenerate (singular normal matrix)") from None
+        q = q + step
+        if np.abs(step).max() < 1e-10 * max(1.0, abs(q[:2]).max()):
+            break
+    res, jac = _similarity_residuals(q, model_xy, points_w, point_sigma, edge_w, edge_radius_m, edge_sigma)
+    dof = max(1, len(res) - 4)
+    rms = float(np.sqrt((res**2).sum() / dof))
+    try:
+        cov_q = np.linalg.inv(jac.T @ jac) * max(1.0, rms) ** 2
+    except np.linalg.LinAlgError:
+        raise PoseSolveError("features are degenerate (singular normal matrix)") from None
+    alpha, beta = q[0], q[1]
+    scale = math.hypot(alpha, beta)
+    if not scale > 0:
+        raise PoseSolveError("planar pose diverged")
+    # (α, β) → (s, ψ)
+    d = np.array([[alpha / scale, beta / scale], [-beta / scale**2, alpha / scale**2]])
+    jq = np.eye(4)
+    jq[:2, :2] = d
+    cov = jq @ cov_q @ jq.T
+    return Similarity(scale, math.atan2(beta, alpha), float(q[2]), float(q[3]), cov, rms)
+
+
+def _similarity_residuals(q, model_xy, points_w, point_sigma, edge_w, edge_radius_m, edge_sigma):
+    alpha, beta, tx, ty = q
+    parts, jacs = [], []
+    if len(model_xy):
+        px, py = model_xy[:, 0], model_xy[:, 1]
+        ru = alpha * px + beta * py + tx - points_w[:, 0]
+        rv = -beta * px + alpha * py + ty - points_w[:, 1]
+        one, zero = np.ones_like(px), np.zeros_like(px)
+        ju = np.column_stack((px, py, one, zero))
+        jv = np.column_stack((py, -px, zero, one))
+        parts += [ru / point_sigma, rv / point_sigma]
+        jacs += [ju / point_sigma, jv / point_sigma]
+    if len(edge_w):
+        s = math.hypot(alpha, beta)
+        d = edge_w - (tx, ty)
+        dist = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
+        res = dist - s * edge_radius_m
+        js = edge_radius_m / max(s, 1e-12)
+        je = np.column_stack((-js * alpha * np.ones(len(d)), -js * beta * np.ones(len(d)), -d[:, 0] / dist, -d[:, 1] / dist))
+        parts.append(res / edge_sigma)
+        jacs.append(je / edge_sigma)
+    return np.concatenate(parts), np.vstack(jacs)
+
+
+def _similarity_from_points(model_xy: np.ndarray, points_w: np.ndarray) -> Similarity:
+    """Closed-form least-squares similarity (two or more matches)."""
+    mc, wc = model_xy.mean(axis=0), points_w.mean(axis=0)
+    p, w = model_xy - mc, points_w - wc
+    denom = float((p**2).sum())
+    if denom <= 1e-18:
+        raise PoseSolveError("point features coincide")
+    alpha = float((p[:, 0] * w[:, 0] + p[:, 1] * w[:, 1]).sum()) / denom
+    beta = float((p[:, 1] * w[:, 0] - p[:, 0] * w[:, 1]).sum()) / denom
+    tx = wc[0] - (alpha * mc[0] + beta * mc[1])
+    ty = wc[1] - (-beta * mc[0] + alpha * mc[1])
+    scale = math.hypot(alpha, beta)
+    if scale <= 0:
+        raise PoseSolveError("point features coincide")
+    return Similarity(scale, math.atan2(beta, alpha), tx, ty, np.eye(4), 0.0)
+
+
+# --------------------------------------------------------------------------- body pose
+
+
+def body_pose(
+    scale: float,
+    yaw: float,
+    tx: float,
+    ty: float,
+    roll: float,
+    pitch: float,
+    camera: CameraModel,
+) -> np.ndarray:
+    """(x, y, z, yaw) of the body in L from the level-plane similarity and the attitude."""
+    height = 1.0 / scale
+    c_y = -np.array([tx, ty]) * height
+    c_l = rot_z(yaw)[:2, :2] @ c_y
+    centre = np.array([c_l[0], c_l[1], height])
+    body = centre - body_to_pad(roll, pitch, yaw) @ camera.offset_vector
+    return np.array([body[0], body[1], body[2], wrap_angle(yaw)])
+
+
+def body_pose_with_covariance(
+    sim: Similarity,
+    roll: float,
+    pitch: float,
+    attitude_sigma: float,
+    camera: CameraModel,
+    yaw_observed: bool,
+    yaw_sigma_assumed: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Body pose and its 4×4 covariance, propagating the similarity's and the attitude's uncertainty.
+
+    A tilt error δ moves the pad's apparent position by about ``h·δ·(1 + |w|²)``
+    on the pad plane, which is why the attitude prior dominates at height.
+    """
+    base = body_pose(sim.scale, sim.yaw, sim.tx, sim.ty, roll, pitch, camera)
+    jac = pose_jacobian(sim, roll, pitch, camera)
+
+    cov_in = np.zeros((6, 6))
+    cov_in[:4, :4] = sim.covariance
+    if not yaw_observed:
+        cov_in[1, :] = 0.0
+        cov_in[:, 1] = 0.0
+        cov_in[1, 1] = yaw_sigma_assumed**2
+    # Attitude: the rays rotate, so the apparent pad position moves on the plane (see docstring).
+    cov = jac[:, :4] @ cov_in[:4, :4] @ jac[:, :4].T
+    height = 1.0 / sim.scale
+    lean = 1.0 + sim.tx**2 + sim.ty**2
+    tilt_var = (height * lean * attitude_sigma) ** 2
+    cov[0, 0] += tilt_var
+    cov[1, 1] += tilt_var
+    # the offset lever arm also turns with the tilt
+    cov += jac[:, 4:] @ np.diag([attitude_sigma**2] * 2) @ jac[:, 4:].T
+    return base, cov
+
+
+def pose_jacobian(sim: Similarity, roll: float, pitch: float, camera: CameraModel) -> np.ndarray:
+    """∂(x, y, z, yaw) / ∂(s, yaw, tx, ty, roll, pitch) of :func:`body_pose`, analytically."""
+    s, yaw, tx, ty = sim.scale, sim.yaw, sim.tx, sim.ty
+    h = 1.0 / s
+    rz = rot_z(yaw)
+    drz = np.array([[-math.sin(yaw), -math.cos(yaw), 0.0], [math.cos(yaw), -math.sin(yaw), 0.0], [0.0, 0.0, 0.0]])
+    ry, rx = rot_y(pitch), rot_x(roll)
+    off = camera.offset_vector
+    c_y = np.array([-tx * h, -ty * h, h])
+    jac = np.zeros((4, 6))
+    jac[:3, 0] = rz @ np.array([tx * h * h, ty * h * h, -h * h])  # ∂/∂s
+    jac[:3, 1] = drz @ (c_y - ry @ rx @ off)  # ∂/∂ψ (camera position and lever arm turn)
+    jac[3, 1] = 1.0
+    jac[:3, 2] = rz @ np.array([-h, 0.0, 0.0])
+    jac[:3, 3] = rz @ np.array([0.0, -h, 0.0])
+    dx = np.array([[0.0, 0.0, 0.0], [0.0, -math.sin(roll), -math.cos(roll)], [0.0, math.cos(roll), -math.sin(roll)]])
+    dy = np.array([[-math.sin(pitch), 0.0, math.cos(pitch)], [0.0, 0.0, 0.0], [-math.cos(pitch), 0.0, -math.sin(pitch)]])
+    jac[:3, 4] = -(rz @ ry @ dx @ off)
+    jac[:3, 5] = -(rz @ dy @ rx @ off)
+    return jac
