@@ -16,9 +16,11 @@ from daemon.errors import HelideckError
 
 COMMANDS: tuple[str, ...] = (
     "bench",
+    "inspect",
     "replay",
     "pad",
     "calibrate",
+    "tune",
 )
 
 
