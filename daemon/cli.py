@@ -20,7 +20,6 @@ COMMANDS: tuple[str, ...] = (
     "replay",
     "pad",
     "calibrate",
-    "tune",
 )
 
 
