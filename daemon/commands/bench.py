@@ -8,6 +8,8 @@ import json
 
 # name → module in daemon.bench
 BENCHMARKS: dict[str, str] = {
+    "driver": "driver",
+    "sim": "sim",
 }
 
 

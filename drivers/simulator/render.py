@@ -204,7 +204,7 @@ class DeckSpec:
     width: float = 9.0  # along y
     pad_offset: tuple[float, float] = (0.0, 0.0)  # pad centre relative to the deck centre
     freeboard: float = 3.0  # deck height above the calm sea surface
-    texel_size: float = 0.005
+    texel_size: float = 0.008
     colour_bgr: tuple[int, int, int] = (92, 96, 98)
     line_colour_bgr: tuple[int, int, int] = (40, 200, 230)
     grain: float = 6.0  # std of the non-slip surface's texture, DN
@@ -406,7 +406,8 @@ class Scene:
         background = _resample_deck(deck_tex, deck, x_bow, y_port, half, side)
         pad_tex = pad_texture(pad, pad_texel_size, half, background)
         pad_mip = MipTexture.build(pad_tex, pad_texel_size, (half - 0.5 * pad_texel_size, half - 0.5 * pad_texel_size), (0.0, -1.0), (-1.0, 0.0))
-        sea_tex = _sea_texture(sea)
+        # 3×3 tiles of the periodic sea: the view then stays inside the texture (wrapping pixel by pixel is slow).
+        sea_tex = np.tile(_sea_texture(sea), (3, 3, 1))
         sea_mip = MipTexture.build(sea_tex, sea.texel_size, (0.5 * sea.texel_size, 0.5 * sea.texel_size), min_side=64)
         return Scene(pad, deck, sea, pad_mip, deck_mip, sea_mip, half)
 
@@ -432,12 +433,19 @@ class Scene:
         lighting = lighting or Lighting()
         effects = effects or CameraEffects()
         r_lc, centre = camera_pose(camera, body_position_L, r_lb)
-        image = np.empty((camera.height, camera.width, 3), np.uint8)
-        image[:] = self.sea.colour_bgr
-        sea_plane = sea_plane or PlanePose.horizontal(-self.deck.freeboard)
-        self._draw_sea(image, camera, r_lc, centre, sea_plane, time_s)
+        image = self._background(camera)
         deck_plane = PlanePose.horizontal(0.0)
-        for mip, point in ((self.deck_mip, (0.0, 0.0)), (self.pad_mip, (0.0, 0.0))):
+        # Skip planes hidden behind nearer ones: each warp costs about a millisecond.
+        view = _view_on_plane(camera, r_lc, centre, deck_plane)
+        deck_half = (self.deck.length / 2, self.deck.width / 2)
+        deck_centre = (-self.deck.pad_offset[0], -self.deck.pad_offset[1])
+        if not _covers(view, deck_centre, deck_half):
+            sea_plane = sea_plane or PlanePose.horizontal(-self.deck.freeboard)
+            self._draw_sea(image, camera, r_lc, centre, sea_plane, time_s)
+        layers = [(self.pad_mip, (0.0, 0.0))]
+        if not _covers(view, (0.0, 0.0), (self.pad_half_extent, self.pad_half_extent)):
+            layers.insert(0, (self.deck_mip, (0.0, 0.0)))
+        for mip, point in layers:
             level = mip.level_for(_footprint(camera, r_lc, centre, deck_plane, np.array(point)))
             render_textured_plane(image, mip.levels[level], mip.texel_to_plane(level), deck_plane, camera, r_lc, centre)
         for occluder in occluders:
@@ -446,15 +454,24 @@ class Scene:
 
     # -- pieces
 
+    def _background(self, camera: CameraModel) -> np.ndarray:
+        """A fresh image filled with the sea colour (for rays that miss every plane)."""
+        key = (camera.height, camera.width, -1.0, -1)
+        template = self._noise_cache.get(key)
+        if template is None:
+            template = (np.full((camera.height, camera.width, 3), self.sea.colour_bgr, np.uint8), np.empty(0))
+            self._noise_cache[key] = template
+        return template[0].copy()
+
     def _draw_sea(self, image: np.ndarray, camera: CameraModel, r_lc: np.ndarray, centre: np.ndarray, plane: PlanePose, time_s: float) -> None:
         # The visible sea must lie in front of the camera; a steep tilt could show the sky, which we do not model.
         mip = self.sea_mip
         level = mip.level_for(_footprint(camera, r_lc, centre, plane, np.zeros(2)))
-        # Plane coordinates of the camera's foot point, wrapped to the tile so texel indices stay small.
+        # Put the camera's foot point in the middle tile, so texel indices stay small and the view inside.
         foot = plane.rotation.T @ (centre - plane.origin)
         drift = np.asarray(self.sea.drift_velocity) * time_s
         tile = self.sea.tile_size
-        shift = np.floor((foot[:2] - drift) / tile) * tile
+        shift = np.floor((foot[:2] - drift) / tile) * tile - tile
         texel_to_plane = mip.texel_to_plane(level).copy()
         texel_to_plane[:2, 2] += shift + drift
         render_textured_plane(image, mip.levels[level], texel_to_plane, plane, camera, r_lc, centre, border="wrap")
@@ -517,6 +534,41 @@ class Scene:
         plus = bank[0][k, dy : dy + h, dx : dx + w]
         minus = bank[1][k, dy : dy + h, dx : dx + w]
         return cv2.subtract(cv2.add(image, plus), minus)
+
+
+def _view_on_plane(camera: CameraModel, r_lc: np.ndarray, centre: np.ndarray, plane: PlanePose) -> np.ndarray | None:
+    """Where the rays through the image border meet a plane (plane coordinates), or None if some miss it.
+
+    Border points along every edge (not only corners), so distortion's curved
+    edges are covered too; the footprint of a convex border is then inside any
+    rectangle that contains all of them.
+    """
+    w, h = camera.width, camera.height
+    ts = np.linspace(0.0, 1.0, 5)
+    border = np.concatenate(
+        [np.stack([ts * w - 0.5, np.full(5, -0.5)], 1), np.stack([np.full(5, w - 0.5), ts * h - 0.5], 1),
+         np.stack([ts * w - 0.5, np.full(5, h - 0.5)], 1), np.stack([np.full(5, -0.5), ts * h - 0.5], 1)]
+    )
+    rays = cv2.undistortPoints(border.reshape(-1, 1, 2), camera.matrix, camera.dist_coeffs).reshape(-1, 2)
+    directions_l = np.column_stack((rays, np.ones(len(rays)))) @ r_lc.T
+    normal = plane.rotation[:, 2]
+    denominators = directions_l @ normal
+    height = float(normal @ (centre - plane.origin))
+    if height <= 0 or np.any(denominators >= -1e-9):
+        return None
+    distances = -height / denominators
+    points = centre + directions_l * distances[:, None] - plane.origin
+    return points @ plane.rotation[:, :2]
+
+
+def _covers(view: np.ndarray | None, centre: tuple[float, float], half: tuple[float, float]) -> bool:
+    """True when the whole view lies inside the rectangle (with a small margin for rounding)."""
+    if view is None:
+        return False
+    margin = 0.02
+    return bool(
+        np.all(np.abs(view[:, 0] - centre[0]) < half[0] - margin) and np.all(np.abs(view[:, 1] - centre[1]) < half[1] - margin)
+    )
 
 
 def _resample_deck(deck_tex: np.ndarray, deck: DeckSpec, x_bow: float, y_port: float, half: float, side: int) -> np.ndarray:
