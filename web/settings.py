@@ -37,7 +37,6 @@ class WebSettings(BaseModel):
     external_burst: int = Field(default=30, ge=1, le=10000)
     telemetry_hz: float = Field(default=25.0, ge=20, le=200, description="WebSocket telemetry push rate (issue 6: >= 20 Hz)")
     mjpeg_fps: float = Field(default=20.0, ge=1, le=60, description="most frames a video client is sent per second")
-    mjpeg_quality: int = Field(default=80, ge=10, le=100, description="JPEG quality of the annotated video")
     send_timeout_s: float = Field(default=2.0, gt=0, le=60, description="a client that cannot take one message this long is dropped")
     max_stream_clients: int = Field(default=16, ge=1, le=1000, description="concurrent video + telemetry connections")
 
