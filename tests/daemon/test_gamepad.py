@@ -20,7 +20,7 @@ from daemon.gamepad import (
     SticksMoved,
     apply_dead_zone,
 )
-from tests.daemon.virtual_pad import SDL, VirtualPad
+from daemon.bench.virtual_pad import SDL, VirtualPad
 
 pytestmark = pytest.mark.skipif(SDL is None, reason="SDL without virtual joysticks")
 
