@@ -20,6 +20,7 @@ COMMANDS: tuple[str, ...] = (
     "replay",
     "pad",
     "calibrate",
+    "tune",
 )
 
 

@@ -143,8 +143,18 @@ def suggest_profile(
     if len(hull) < 5:
         raise TuningError("the clicked region has no usable outline; click on the green disc")
     height, width = disc.shape
+    x, y, w, h = cv2.boundingRect(contour)
+    if x <= 0 or y <= 0 or x + w >= width or y + h >= height:
+        raise TuningError("the clicked region reaches the image border: click on the pad's green disc, "
+                          "in a picture where the whole pad is in view")
     pad_mask = np.zeros_like(disc)
     cv2.fillConvexPoly(pad_mask, hull, 255)
+    ellipse_mask = np.zeros_like(disc)
+    cv2.ellipse(ellipse_mask, cv2.fitEllipse(hull.astype(np.float32)), 255, -1)
+    overlap = np.count_nonzero(pad_mask & ellipse_mask) / max(1, np.count_nonzero(pad_mask | ellipse_mask))
+    if overlap < 0.9:
+        raise TuningError(f"the clicked region is not round (it matches an ellipse by {100 * overlap:.0f} %): "
+                          "click on the pad's green disc")
     if np.count_nonzero(disc) > 0.95 * np.count_nonzero(pad_mask):
         raise TuningError("the clicked region has no ring or H inside it: is this the pad's green disc? "
                           "Click on the disc itself, not on the deck or the sea")
