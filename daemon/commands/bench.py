@@ -9,6 +9,7 @@ import json
 # name → module in daemon.bench
 BENCHMARKS: dict[str, str] = {
     "driver": "driver",
+    "driver": "driver",
     "sim": "sim",
 }
 

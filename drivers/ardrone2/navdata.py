@@ -120,21 +120,14 @@ class NavdataOption:
     NAME: ClassVar[str]
     STRUCT: ClassVar[struct.Struct]
     COUNTS: ClassVar[tuple[int, ...]]
+    INDICES: ClassVar[tuple[int | slice, ...]]  # where each field sits in the flat unpacked tuple
 
     @classmethod
     def decode(cls, payload: bytes | memoryview) -> NavdataOption:
         if len(payload) != cls.STRUCT.size:
             raise NavdataError(f"option {cls.NAME} ({cls.TAG}) has {len(payload)} payload bytes, expected {cls.STRUCT.size}", "option_size")
         flat = cls.STRUCT.unpack(payload)
-        values: list[Any] = []
-        position = 0
-        for count in cls.COUNTS:
-            if count == 1:
-                values.append(flat[position])
-            else:
-                values.append(flat[position:position + count])
-            position += count
-        return cls(*values)
+        return cls(*[flat[index] for index in cls.INDICES])
 
     def encode_payload(self) -> bytes:
         flat: list[Any] = []
@@ -171,6 +164,8 @@ def _layout(tag: int, name: str):
         cls.NAME = name
         cls.STRUCT = struct.Struct("<" + "".join(f"{m['count']}{m['fmt']}" for m in meta))
         cls.COUNTS = tuple(m["count"] for m in meta)
+        starts = [sum(cls.COUNTS[:i]) for i in range(len(cls.COUNTS))]
+        cls.INDICES = tuple(start if count == 1 else slice(start, start + count) for start, count in zip(starts, cls.COUNTS))
         if name != "gps":  # tag 27 has two layouts, chosen by size in _option_class
             OPTION_CLASSES[tag] = cls
         return cls
