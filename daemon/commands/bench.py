@@ -9,7 +9,6 @@ import json
 # name → module in daemon.bench
 BENCHMARKS: dict[str, str] = {
     "driver": "driver",
-    "driver": "driver",
     "sim": "sim",
 }
 
