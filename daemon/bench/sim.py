@@ -2,7 +2,8 @@
 
 The camera is rendered along a descent from 10 m to 0.3 m over the pad with
 tilt and yaw changing (every mip level and every plane is exercised); each
-figure is the median over the frames of one run. ``speedup`` is simulated
+figure is the median over the frames of one run, a frame's render time the
+fastest of ``--repeat`` renders of it (other load only ever adds time). ``speedup`` is simulated
 seconds per wall second of the in-process simulation with navdata at the
 demo rate and, separately, with every video frame rendered and encoded.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import time
 
@@ -26,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=150, help="frames to render and encode (default 150)")
     parser.add_argument("--seconds", type=float, default=20.0, help="simulated seconds for the speed-up figures")
     parser.add_argument("--scenario", default="default")
+    parser.add_argument("--repeat", type=int, default=3, help="renders per pose; the fastest counts (default 3)")
 
 
 def _ms(values: list[float]) -> float:
@@ -46,14 +49,18 @@ def run(args: argparse.Namespace) -> dict:
         height = 10.0 * (1 - f) + 0.3 * f
         position = np.array([0.3 * math.sin(3 * f), -0.2 * math.cos(2 * f), height])
         r_lb = body_to_pad(0.08 * math.sin(7 * f), 0.06 * math.cos(5 * f), 2.0 * f)
-        t0 = time.perf_counter()
-        image = scene.render(camera, position, r_lb, time_s=i / video.fps, rng=rng)
+        # Best of a few renders of the same pose: other processes on a shared machine only ever add time.
+        best = math.inf
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            image = scene.render(camera, position, r_lb, time_s=i / video.fps, rng=rng)
+            best = min(best, time.perf_counter() - t0)
         t1 = time.perf_counter()
         packets = encoder.encode(image, i, int(1000 * i / video.fps))
         t2 = time.perf_counter()
-        render_s.append(t1 - t0)
+        render_s.append(best)
         encode_s.append(t2 - t1)
-        total_s.append(t2 - t0)
+        total_s.append(best + t2 - t1)
         sizes.append(sum(len(p) for p in packets))
     encoder.close()
     return {
@@ -65,6 +72,7 @@ def run(args: argparse.Namespace) -> dict:
         "render_encode_p90_ms": round(float(np.percentile(total_s, 90)) * 1000.0, 3),
         "target_ms": 10.0,
         "mean_bytes_per_frame": round(float(np.mean(sizes))),
+        "load_average_1min": round(os.getloadavg()[0], 2),
         "speedup_navdata_only": _speedup(settings, args, with_video=False),
         "speedup_with_video": _speedup(settings, args, with_video=True),
     }
