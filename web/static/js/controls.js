@@ -8,7 +8,13 @@ const CONFIRM = {
   land: { title: "Land here?", text: "The drone descends where it is, not necessarily on the pad.", run: () => api.land() },
   landing: { title: "Land on the pad?", text: "The landing planner takes over the set-point and lands on the pad.", run: (planner) => api.landing(planner) },
   abort: { title: "Abort the landing?", text: "The planner climbs back and hovers; the set-point is held.", run: () => api.abort() },
+  setpoint: { title: "Fly to the set-point?", text: "The drone holds this position and yaw in the pad frame.", run: () => api.setpoint(readSetpoint()) },
 };
+
+function readSetpoint() {
+  const value = (id) => Number(document.getElementById(id).value);
+  return { x: value("sp-x"), y: value("sp-y"), z: value("sp-z"), yaw_deg: value("sp-yaw") };
+}
 
 export class Controls {
   constructor({ message, dialog, planner }) {
@@ -32,8 +38,10 @@ export class Controls {
     // Capture phase: the space bar must not also "click" whatever button has focus.
     window.addEventListener("keydown", (event) => {
       if (event.code !== "Space" && event.key !== " ") return;
-      const tag = event.target && event.target.tagName;
-      if (tag === "INPUT" || tag === "TEXTAREA") return;
+      // Only free-text fields keep their spaces; number fields and buttons never need one.
+      const target = event.target;
+      const typing = target && (target.tagName === "TEXTAREA" || (target.tagName === "INPUT" && ["text", "search", "password"].includes(target.type)));
+      if (typing) return;
       event.preventDefault();
       event.stopPropagation();
       if (event.repeat) return;
@@ -50,7 +58,9 @@ export class Controls {
     const spec = CONFIRM[command];
     this.pendingCommand = command;
     document.getElementById("confirm-title").textContent = spec.title;
-    const extra = command === "landing" ? ` Planner: ${this.planner.value}.` : "";
+    const sp = readSetpoint();
+    const extra = command === "landing" ? ` Planner: ${this.planner.value}.`
+      : command === "setpoint" ? ` x ${sp.x} m, y ${sp.y} m, z ${sp.z} m, yaw ${sp.yaw_deg}°.` : "";
     document.getElementById("confirm-text").textContent = spec.text + extra;
     this.overlay.hidden = false;
     this.dialog.show();
