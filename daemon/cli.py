@@ -16,6 +16,7 @@ from daemon.errors import HelideckError
 
 COMMANDS: tuple[str, ...] = (
     "bench",
+    "sim",
     "inspect",
     "replay",
     "pad",
