@@ -122,6 +122,9 @@ async def external(ws: WebSocket) -> None:
             reply = ErrorBody(error="rate limited", detail=str(error))
         except HelideckError as error:
             reply = ErrorBody(error="command rejected", detail=str(error))
+        except Exception as error:  # a daemon bug: report it, keep the socket and the daemon alive
+            log.exception("console: external velocity command failed")
+            reply = ErrorBody(error="internal error", detail=f"{type(error).__name__}: {error}")
         else:
             return
         await asyncio.wait_for(ws.send_text(reply.model_dump_json()), ctx.settings.send_timeout_s)

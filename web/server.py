@@ -18,6 +18,8 @@ from fastapi import FastAPI
 from daemon.errors import ConfigError
 
 SHUTDOWN_GRACE_S = 2.0
+MAX_WS_MESSAGE_BYTES = 64 * 1024  # a velocity command is ~100 bytes
+MAX_HEADER_BYTES = 32 * 1024
 
 
 class _EmbeddedServer(uvicorn.Server):
@@ -57,7 +59,10 @@ async def serve(
     """
     sock = sock if sock is not None else bind_socket(host, port)
     bound_port = sock.getsockname()[1]
-    config = uvicorn.Config(app, lifespan="off", log_level=log_level, access_log=False, timeout_graceful_shutdown=SHUTDOWN_GRACE_S, ws_ping_interval=10.0, ws_ping_timeout=10.0)
+    config = uvicorn.Config(
+        app, lifespan="off", log_level=log_level, access_log=False, timeout_graceful_shutdown=SHUTDOWN_GRACE_S,
+        ws_ping_interval=10.0, ws_ping_timeout=10.0, ws_max_size=MAX_WS_MESSAGE_BYTES, h11_max_incomplete_event_size=MAX_HEADER_BYTES,
+    )
     server = _EmbeddedServer(config)
     console = getattr(app.state, "console", None)
     inner = asyncio.create_task(server.serve(sockets=[sock]), name="web-uvicorn")
