@@ -384,7 +384,12 @@ class Drone:
         return commands
 
     async def _keepalive_loop(self) -> None:
-        """Absolute-time ticks: a late tick is skipped, never bunched, so the rate stays at keepalive_hz."""
+        """Absolute-time ticks, so the average rate stays at keepalive_hz.
+
+        A tick delayed by a busy loop is sent as soon as possible (catching up
+        at most one period); after a longer stall the schedule restarts from
+        now rather than firing a burst of stale commands.
+        """
         loop = asyncio.get_running_loop()
         period = 1.0 / self.settings.keepalive_hz
         next_tick = loop.time()
@@ -396,9 +401,9 @@ class Drone:
                 self.stats.send_errors += 1
             next_tick += period
             now = loop.time()
-            if next_tick < now:
-                next_tick = now + period
-            await asyncio.sleep(next_tick - now)
+            if next_tick < now - period:
+                next_tick = now
+            await asyncio.sleep(max(0.0, next_tick - now))
 
     async def _link_monitor_loop(self) -> None:
         loop = asyncio.get_running_loop()
