@@ -15,9 +15,12 @@ from collections.abc import Sequence
 from daemon.errors import HelideckError
 
 COMMANDS: tuple[str, ...] = (
+    "estimate",
+    "eval",
     "bench",
     "sim",
     "inspect",
+    "run",
     "replay",
     "pad",
     "calibrate",

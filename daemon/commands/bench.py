@@ -8,6 +8,7 @@ import json
 
 # name → module in daemon.bench
 BENCHMARKS: dict[str, str] = {
+    "vision": "vision",
     "driver": "driver",
     "sim": "sim",
 }

@@ -1,0 +1,1 @@
+"""Evaluations (``helideck eval NAME``): experiments in the built-in simulator that reproduce the thesis' chapter 5."""
