@@ -249,7 +249,7 @@ class FlightModel:
         z = float(state.position[2])
         if state.ctrl == CtrlState.TAKEOFF:
             vz_ref = k.takeoff_vz
-            if surface.height >= k.takeoff_height:
+            if surface.height - k.rest_height >= k.takeoff_height:
                 state.ctrl = CtrlState.HOVERING
                 state.altitude_ref = z
                 vz_ref = 0.0

@@ -331,12 +331,16 @@ def _deck_texture(deck: DeckSpec, keep_clear: tuple[float, float, float]) -> np.
     base += (deck.grain * 0.8 * wear + deck.grain * grain)[..., None]
     line = max(1, int(round(0.10 / deck.texel_size)))
     inset = max(1, int(round(0.30 / deck.texel_size)))
-    cv2.rectangle(base, (inset, inset), (cols - 1 - inset, rows - 1 - inset), deck.line_colour_bgr, line)
+    # Markings drawn anti-aliased into a coverage mask (cv2 anti-aliases only 8-bit images), then blended.
+    mask = np.zeros((rows, cols), np.uint8)
+    cv2.rectangle(mask, (inset, inset), (cols - 1 - inset, rows - 1 - inset), 255, line, cv2.LINE_AA)
     # Touch-down circle around the pad, as on real helidecks.
     cx = (deck.width / 2 - deck.pad_offset[1]) / deck.texel_size - 0.5
     cy = (deck.length / 2 - deck.pad_offset[0]) / deck.texel_size - 0.5
     circle_r = keep_clear[2] + 0.6
-    cv2.circle(base, (int(cx * 16), int(cy * 16)), int(circle_r / deck.texel_size * 16), deck.line_colour_bgr, line, cv2.LINE_AA, 4)
+    cv2.circle(mask, (int(round(cx * 16)), int(round(cy * 16))), int(round(circle_r / deck.texel_size * 16)), 255, line, cv2.LINE_AA, 4)
+    alpha = (mask.astype(np.float32) / 255.0)[..., None]
+    base = base * (1.0 - alpha) + np.asarray(deck.line_colour_bgr, np.float32) * alpha
     return np.clip(base, 0, 255).astype(np.uint8)
 
 

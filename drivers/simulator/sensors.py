@@ -45,8 +45,9 @@ class Sensors:
 
     DRAWS_PER_TICK = 13
 
-    def __init__(self, spec: SimSensors, rng: np.random.Generator) -> None:
+    def __init__(self, spec: SimSensors, rng: np.random.Generator, rest_height: float = 0.0) -> None:
         self.spec = spec
+        self.rest_height = rest_height  # the ultrasound reads 0 standing on the ground
         self.rng = rng
         self.attitude_bias = rng.normal(0.0, spec.attitude_bias_deg * _DEG, 2)
         self.velocity_bias = rng.normal(0.0, spec.velocity_bias, 2)
@@ -77,7 +78,7 @@ class Sensors:
         if deaf:
             altitude = float(state.position[2]) - self.baro_reference + s.baro_noise * n[7]
         else:
-            altitude = max(0.0, surface.height + s.altitude_noise * n[7])
+            altitude = max(0.0, surface.height - self.rest_height + s.altitude_noise * n[7])
         # Specific force (what an accelerometer measures), in the body frame.
         specific = state.rotation.T @ (state.acceleration + np.array([0.0, 0.0, GRAVITY]))
         accel = specific / GRAVITY * 1000.0 + self.accel_bias + s.accel_noise_mg * n[8:11]

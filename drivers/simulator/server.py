@@ -170,6 +170,7 @@ class SimServer:
 
     async def start(self) -> BoundPorts:
         loop = asyncio.get_running_loop()
+        await asyncio.to_thread(lambda: self.sim.scene)  # build the textures (~1 s) before the first frame is due
         p = self.wanted_ports
         at_transport, _ = await loop.create_datagram_endpoint(lambda: _AtProtocol(self), local_addr=(self.host, p.at))
         nav_transport, _ = await loop.create_datagram_endpoint(lambda: _NavdataProtocol(self), local_addr=(self.host, p.navdata))

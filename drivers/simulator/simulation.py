@@ -163,7 +163,7 @@ class Simulation:
         self.deck_spec = DeckSpec(length=sc.deck.length, width=sc.deck.width, pad_offset=sc.deck.pad_offset, freeboard=sc.ship.freeboard)
         self.sea_spec = SeaSpec(drift_velocity=sc.sea.drift_velocity, wave_contrast=sc.sea.wave_contrast)
         self._wind_rng = np.random.default_rng([self.seed, 0])
-        self.sensors = Sensors(self.sim.sensors, np.random.default_rng([self.seed, 1]))
+        self.sensors = Sensors(self.sim.sensors, np.random.default_rng([self.seed, 1]), self.sim.flight.rest_height)
         self.link = _Link(video_channel=self.sim.drone.video_channel)
         self.link.navdata_mode = "demo" if self.sim.drone.navdata_demo else "bootstrap"
         self.link.config = self._default_config()
