@@ -100,7 +100,8 @@ class FlightCore:
         self.estimator = estimator
         self.ekf = PadEkf(settings.ekf)
         self.baseline = BaselineEstimator(settings.filter)
-        self.controller = PositionController(settings.control)
+        self.controller = PositionController(settings.control)  # thesis Table 4.2
+        self.landing_controller = PositionController(settings.control.autonomous)
         self.mode: Mode = Mode.MANUAL
         self.planner: AutonomousLanding | ThesisPlanner | None = None
         self.setpoint: Setpoint | None = None
@@ -198,6 +199,7 @@ class FlightCore:
         self._planner_seen = 0
         self._land_sent = False
         self.controller.reset()
+        self.landing_controller.reset()
         self._set_mode(t, Mode.AUTOLAND, f"{planner} landing started")
 
     def abort_landing(self, t: float | None = None, reason: str = "operator abort") -> None:
@@ -419,7 +421,8 @@ class FlightCore:
         self.setpoint = Setpoint(clamp_setpoint(np.array(sp.position), self.settings.control), sp.yaw, sp.velocity)
         if estimate is None:
             return None, "planner: no estimate, hovering", False
-        return self.controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
+        controller = self.landing_controller if isinstance(self.planner, AutonomousLanding) else self.controller
+        return controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
 
     # ---- snapshot & helpers ---------------------------------------------------------
 
@@ -483,6 +486,7 @@ class FlightCore:
         self._log(t, "mode", self.mode.value, mode.value, reason)
         self.mode = mode
         self.controller.reset()
+        self.landing_controller.reset()
 
     def _log(self, t: float | None, kind: Literal["mode", "planner", "safety"], from_state: str, to_state: str, reason: str) -> None:
         self.transitions.append(CoreTransition(self._now(t), kind, from_state, to_state, reason))

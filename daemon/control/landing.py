@@ -67,11 +67,13 @@ class AutonomousLanding:
         self.transitions: list[Transition] = []
         self._entered = 0.0
         self._fresh_fixes = 0
-        self._last_vision_age = math.inf
+        self._last_fix_time = -math.inf
         self._centred_since: float | None = None
         self._descent_z: float | None = None
         self._approach_z: float = settings.approach_height
         self._committed_at: float | None = None
+        self._land_at: float | None = None  # when the land command went out
+        self._touchdown_z = 0.0
         self._go_arounds = 0
         self._go_around_target: tuple[float, float, float] | None = None
         self._search_centre = np.zeros(2)
@@ -80,6 +82,11 @@ class AutonomousLanding:
         self._final_entered = 0.0
         self._last_setpoint = np.zeros(3)
         self._last_tick: float | None = None
+        self._ramp_point: np.ndarray | None = None
+        self._search_z: float | None = None
+        self._ramp_t: float | None = None
+        self._ramp_origin = np.zeros(3)
+        self._ramp_velocity = np.zeros(3)
 
     # ---- bookkeeping -----------------------------------------------------------
 
@@ -98,8 +105,11 @@ class AutonomousLanding:
         self._centred_since = None
         if phase is Phase.SEARCH:
             self._search_started = t
+            self._search_z = None
         if phase is Phase.FINAL:
             self._final_entered = t
+        if phase is Phase.HORIZONTAL_APPROACH:
+            self._ramp_point = None
 
     def start(self, t: float, estimate: FusedEstimate | None) -> None:
         acquired = estimate is not None and estimate.source is EstimateSource.VISION
@@ -129,17 +139,18 @@ class AutonomousLanding:
         s = self.settings
         if self.phase is None:
             self.start(t, estimate)
-        fresh = estimate is not None and estimate.vision_age_s < self._last_vision_age - 1e-9 and estimate.vision_age_s <= s.lost_timeout_s
-        if estimate is not None:
-            self._fresh_fixes = self._fresh_fixes + 1 if fresh else (self._fresh_fixes if estimate.vision_age_s <= s.lost_timeout_s else 0)
-            self._last_vision_age = estimate.vision_age_s
+        if estimate is not None and math.isfinite(estimate.vision_age_s) and estimate.vision_age_s <= s.lost_timeout_s:
+            fix_time = estimate.t - estimate.vision_age_s  # capture time of the newest fix in the estimate
+            if fix_time > self._last_fix_time + 1e-9:
+                self._fresh_fixes += 1
+                self._last_fix_time = fix_time
         else:
             self._fresh_fixes = 0
         if self.committed:
-            return self._after_commit(t, inputs)
+            return self._after_commit(t, estimate, inputs)
         if self.phase not in TERMINAL and inputs.battery_percent is not None and inputs.battery_percent < s.battery_min_percent:
             self._enter(t, Phase.ABORT, f"battery {inputs.battery_percent:.0f} % below {s.battery_min_percent:.0f} %: landing where we are")
-            self._committed_at = t
+            self._committed_at = self._land_at = t
             return Guidance.land()
         try:
             return self._dispatch(t, estimate, inputs)
@@ -184,6 +195,21 @@ class AutonomousLanding:
         self._enter(t, Phase.GO_AROUND, reason)
         return self._setpoint(self._go_around_target)
 
+    def _ramp(self, t: float, target: np.ndarray, speed: float) -> np.ndarray:
+        """Move the set-point toward ``target`` at ``speed`` (no step commands: PX4-style smooth approach)."""
+        if self._ramp_point is None or self._ramp_t is None:
+            self._ramp_point = np.array(self._ramp_origin, dtype=float)
+            self._ramp_t = t
+        dt = max(0.0, min(t - self._ramp_t, 0.2))
+        self._ramp_t = t
+        offset = target - self._ramp_point
+        distance = float(np.linalg.norm(offset))
+        step = min(distance, speed * dt)
+        direction = offset / distance if distance > 1e-9 else np.zeros(3)
+        self._ramp_point = self._ramp_point + direction * step
+        self._ramp_velocity = direction * speed if distance > speed * dt else np.zeros(3)
+        return self._ramp_point
+
     def _setpoint(self, position: tuple[float, float, float], velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Guidance:
         self._last_setpoint = np.array(position, dtype=float)
         return Guidance.to(Setpoint(position, 0.0, velocity))
@@ -209,7 +235,9 @@ class AutonomousLanding:
             radius = 0.0
         x = float(self._search_centre[0]) + radius * math.cos(theta)
         y = float(self._search_centre[1]) + radius * math.sin(theta)
-        return self._setpoint((x, y, max(s.search_height, float(estimate.position[2]))))
+        if self._search_z is None:
+            self._search_z = max(s.search_height, float(estimate.position[2]))
+        return self._setpoint((x, y, self._search_z))
 
     def _approach(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
@@ -218,7 +246,10 @@ class AutonomousLanding:
         if reason is not None:
             return self._begin_go_around(t, estimate, reason)
         assert estimate is not None
+        if self._ramp_point is None:
+            self._ramp_origin = np.array([float(estimate.position[0]), float(estimate.position[1]), self._approach_z])
         z = self._approach_z
+        target = self._ramp(t, np.array([0.0, 0.0, z]), s.approach_speed)
         offset = math.hypot(float(estimate.position[0]), float(estimate.position[1]))
         if offset <= self.acceptance_radius(float(estimate.position[2])):
             if self._centred_since is None:
@@ -229,7 +260,7 @@ class AutonomousLanding:
                 return self._descend(t, estimate, inputs)
         else:
             self._centred_since = None
-        return self._setpoint((0.0, 0.0, z))
+        return self._setpoint(tuple(float(v) for v in target), tuple(float(v) for v in self._ramp_velocity))
 
     def _descend(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
@@ -264,19 +295,40 @@ class AutonomousLanding:
         if offset <= s.final_radius and speed <= s.final_max_speed and (calm_deck or waited):
             deck = "deck calm" if calm_deck else f"deck never calm in {s.final_wait_max_s:.0f} s"
             self._committed_at = t
+            self._touchdown_z = float(estimate.position[2])
             self.transitions.append(
                 Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"commit: centred {offset:.3f} m, speed {speed:.2f} m/s, heave rate {estimate.deck_heave_rate:+.2f} m/s ({deck})")
             )
-            return Guidance.land()
+            return self._after_commit(t, estimate, inputs)
         return self._setpoint((0.0, 0.0, s.final_height - 0.05))
 
-    def _after_commit(self, t: float, inputs: LandingInputs) -> Guidance:
+    def _after_commit(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
+        """Committed: keep centring on the PID while descending, send land just above the deck.
+
+        The drone's own landing descent holds position only by optical flow;
+        flying the last decimetres ourselves keeps the vision-grade centring
+        to touchdown. A lost fix here does not stop the descent (at this
+        height the pad is too close to see whole; the EKF bridges the last
+        fraction of a second), but a missing estimate sends land at once.
+        """
+        s = self.settings
         assert self._committed_at is not None
+        if self._land_at is None:
+            height = None if estimate is None else float(estimate.position[2])
+            if height is None or height <= s.touchdown_height or t - self._committed_at >= s.final_descent_timeout_s:
+                self._land_at = t
+                why = "no estimate" if height is None else (f"height {height:.2f} m" if height <= s.touchdown_height else "final descent timed out")
+                self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"touchdown: land command ({why})"))
+                return Guidance.land()
+            dt = 0.0 if self._last_tick is None else max(0.0, min(t - self._last_tick, 0.2))
+            self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, 0.0)
+            self._last_tick = t
+            return self._setpoint((0.0, 0.0, self._touchdown_z), (0.0, 0.0, -s.final_descent_speed))
         if self.phase is not Phase.LANDED and self.phase is not Phase.ABORT:
             if inputs.landed:
                 self._enter(t, Phase.LANDED, "the drone reports it is landed")
-            elif t - self._committed_at >= self.settings.landed_confirm_s:
-                self._enter(t, Phase.LANDED, f"{self.settings.landed_confirm_s:.0f} s since the land command")
+            elif t - self._land_at >= s.landed_confirm_s:
+                self._enter(t, Phase.LANDED, f"{s.landed_confirm_s:.0f} s since the land command")
         return Guidance.land()
 
     def _go_around(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from daemon.control.settings import ControlSettings, PidGains
+from daemon.control.settings import ControlSettings, GainSet, PidGains
 from daemon.interface import CommandRejected, SetPointOutOfRange
 from estimation.frames import wrap_angle
 
@@ -93,9 +93,9 @@ class AxisPid:
 
 
 class PositionController:
-    """The four axis PIDs of Table 4.2 and the pad → body rotation of their output."""
+    """The four axis PIDs (Table 4.2 by default) and the pad → body rotation of their output."""
 
-    def __init__(self, settings: ControlSettings) -> None:
+    def __init__(self, settings: GainSet) -> None:
         self.settings = settings
         s = settings
         self.x = AxisPid(s.x, s.max_horizontal, s.integral_limit)

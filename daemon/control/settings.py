@@ -17,11 +17,10 @@ class PidGains(BaseModel):
     kd: float = Field(ge=0)
 
 
-class ControlSettings(BaseModel):
-    """``[control]``: per-axis PID (thesis Table 4.2), output saturation, set-point limits."""
+class GainSet(BaseModel):
+    """One PID tuning: gains per axis and the output limits that go with them."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    rate_hz: float = Field(30.0, gt=0, le=200, description="control loop / PCMD rate")
     x: PidGains
     y: PidGains
     z: PidGains
@@ -30,6 +29,20 @@ class ControlSettings(BaseModel):
     max_vertical: float = Field(1.0, gt=0, le=1, description="|gaz| saturation (fraction of control_vz_max)")
     max_yaw_rate: float = Field(1.0, gt=0, le=1, description="|yaw| saturation (fraction of control_yaw)")
     integral_limit: float = Field(0.2, ge=0, description="largest |Ki·∫e| contribution per axis (anti-windup clamp)")
+
+
+class ControlSettings(GainSet):
+    """``[control]``: per-axis PID (thesis Table 4.2), output saturation, set-point limits.
+
+    The top-level gains are the thesis' (used in SETPOINT mode and by the
+    thesis planner). ``[control.autonomous]`` is the tuning the autonomous
+    landing flies with: Table 4.2's Ki of 0.001 cannot hold a drone against
+    wind or a moving deck (the steady tilt it needs comes only from Kp·error),
+    so that set has a real integral term and the full tilt range.
+    """
+
+    rate_hz: float = Field(30.0, gt=0, le=200, description="control loop / PCMD rate")
+    autonomous: GainSet
     setpoint_min: tuple[float, float, float] = Field((-5.0, -5.0, 0.2), description="m, lowest allowed set-point per axis (pad frame)")
     setpoint_max: tuple[float, float, float] = Field((5.0, 5.0, 10.0), description="m, highest allowed set-point per axis")
     max_external_velocity: float = Field(1.0, gt=0, description="m/s; external velocity commands beyond this are refused")
@@ -61,7 +74,8 @@ class LandingSettings(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     approach_height: float = Field(2.0, gt=0, description="m above the pad for SEARCH → HORIZONTAL_APPROACH")
-    search_height: float = Field(3.5, gt=0, description="m; SEARCH climbs to this to widen the view")
+    search_height: float = Field(5.0, gt=0, description="m; SEARCH climbs to this to widen the view")
+    approach_speed: float = Field(0.6, gt=0, description="m/s of the approach set-point toward above the pad")
     search_spiral_speed: float = Field(0.3, gt=0, description="m/s along the search spiral")
     search_spiral_pitch: float = Field(0.4, gt=0, description="m between spiral turns")
     search_max_radius: float = Field(2.5, gt=0, description="m; the spiral restarts beyond this")
@@ -77,7 +91,9 @@ class LandingSettings(BaseModel):
     final_max_speed: float = Field(0.15, gt=0, description="m/s; FINAL commits only this still (horizontally)")
     heave_rate_max: float = Field(0.08, ge=0, description="m/s; FINAL commits when the deck's heave rate is below this (or rising toward a crest)")
     final_wait_max_s: float = Field(6.0, gt=0, description="s FINAL waits for a calm deck before committing anyway if all else is fine")
-    touchdown_height: float = Field(0.12, gt=0, description="m; height at which a committed landing counts as down")
+    final_descent_speed: float = Field(0.3, gt=0, description="m/s of the committed descent flown on the PID")
+    final_descent_timeout_s: float = Field(3.0, gt=0, description="s; the committed descent sends land after this at the latest")
+    touchdown_height: float = Field(0.12, gt=0, description="m; the committed descent sends land below this height")
     landed_confirm_s: float = Field(3.0, gt=0, description="s after the land command before LANDED is declared without navdata saying so")
     lost_timeout_s: float = Field(1.0, gt=0, description="s without a fresh fix during approach/descent → GO_AROUND")
     max_horizontal_std: float = Field(0.15, gt=0, description="m; estimate std beyond this → GO_AROUND")

@@ -56,9 +56,11 @@ def test_nominal_landing_goes_through_every_phase(settings):
     drone = Fake([1.0, 2.0, 3.5])
     t, g = run(planner, drone, 60, until=lambda p, g: g.kind is GuidanceKind.LAND)
     assert g.kind is GuidanceKind.LAND
-    assert phases(planner)[:4] == ["HORIZONTAL_APPROACH", "DESCEND", "FINAL", "FINAL"]
-    assert "commit" in planner.transitions[-1].reason
-    assert drone.position[2] < settings.landing.final_height + 0.01
+    assert phases(planner)[:5] == ["HORIZONTAL_APPROACH", "DESCEND", "FINAL", "FINAL", "FINAL"]
+    assert "commit" in planner.transitions[-2].reason
+    # The committed descent is flown on the PID down to the touchdown height, then land.
+    assert "touchdown" in planner.transitions[-1].reason
+    assert drone.position[2] <= settings.landing.touchdown_height + 1e-6
     assert math.hypot(*drone.position[:2]) < settings.landing.final_radius
     t, g = run(planner, drone, 0.5, t0=t, inputs=LandingInputs(landed=True))
     assert planner.phase is Phase.LANDED and g.kind is GuidanceKind.LAND
@@ -141,7 +143,7 @@ def test_go_around_climbs_then_approaches_again(settings):
 def test_too_many_go_arounds_fall_back_to_a_safe_hold(settings):
     planner, drone, t = _descending(settings)
     for _ in range(settings.landing.max_go_arounds + 1):
-        t, _ = run(planner, drone, 10.0, t0=t, until=lambda p, g: p.phase is Phase.DESCEND)
+        t, _ = run(planner, drone, 30.0, t0=t, until=lambda p, g: p.phase is Phase.DESCEND)
         drone.position[:2] = [6.0, 0.0]  # far outside the cone, whatever the height
         t, g = run(planner, drone, 0.1, t0=t, follow=False)
     assert planner.phase is Phase.FALLBACK
@@ -166,7 +168,7 @@ def test_final_waits_for_a_calm_deck(settings):
     assert not planner.committed
     drone.heave_rate = 0.02  # near the crest
     t, g = run(planner, drone, 0.2, t0=t)
-    assert planner.committed and g.kind is GuidanceKind.LAND
+    assert planner.committed and g.kind is GuidanceKind.SETPOINT and g.setpoint.velocity[2] < 0
     assert "deck calm" in planner.transitions[-1].reason
 
 
