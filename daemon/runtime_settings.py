@@ -16,6 +16,5 @@ class DaemonSettings(BaseModel):
     transitions_kept: int = Field(30, ge=1, le=1000, description="recent transitions carried in each snapshot")
     shutdown: Literal["land", "hover"] = Field("land", description="what Ctrl-C / SIGTERM does while flying before the process exits")
     shutdown_timeout_s: float = Field(15.0, gt=0.0, le=120.0, description="longest wait for the drone to land on shutdown")
-    scenario: str = Field("", description="simulator scenario for `helideck run` without --scenario ('' = the simulator's default)")
     raw_jpeg_hz: float = Field(10.0, ge=0.0, le=60.0, description="console frames encoded in the daemon while the vision worker is down")
     vision_worker: VisionWorkerSettings = VisionWorkerSettings()
