@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import time
+import tomllib
 
 import pytest
 
@@ -11,15 +12,22 @@ from drivers.ardrone2 import at
 from drivers.ardrone2.drone import Drone, LinkLost, LinkRestored
 from drivers.ardrone2.errors import AtArgumentError, DriverError, LinkError
 from drivers.ardrone2.navdata import DroneState, encode_navdata
-from drivers.ardrone2.settings import DriverPorts
+from drivers.ardrone2.settings import DriverPorts, DriverSettings
+from tests.conftest import REPO
 from tests.driver.peer import FakeDrone
 
 pytestmark = pytest.mark.timeout(60)
 
 
-@pytest.fixture
-def driver_settings(settings):
-    return settings.driver
+@pytest.fixture(scope="module")
+def driver_settings():
+    """The [driver] section of the repository's config.toml, validated by its own schema.
+
+    Read on its own so these tests exercise the driver even while another
+    layer's section of the shared file is mid-change.
+    """
+    data = tomllib.loads((REPO / "config.toml").read_text(encoding="utf-8"))
+    return DriverSettings.model_validate(data["driver"])
 
 
 async def test_handshake_configures_the_drone(driver_settings):
