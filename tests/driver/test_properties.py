@@ -150,3 +150,31 @@ def test_pave_resynchronises_after_garbage_and_any_chunking(junk, steps):
     assert [f.header.frame_number for f in out] == [f.header.frame_number for f in frames]
     assert [f.payload for f in out] == [f.payload for f in frames]
     assert framer.stats.garbage_bytes == sum(map(len, junk))
+
+
+@SETTINGS
+@given(st.text(max_size=2000))
+def test_config_parser_never_raises_and_keeps_only_key_value_lines(text):
+    from drivers.ardrone2.control import parse_config
+
+    for key, value in parse_config(text).items():
+        assert ":" in key and " " not in key and "\n" not in value
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.binary(min_size=1, max_size=3000), st.sampled_from([1, 2, 3]))
+def test_h264_decoder_never_raises_on_garbage(payload, frame_type):
+    from dataclasses import replace
+
+    from drivers.ardrone2.pave import FrameType, PaveFrame
+    from drivers.ardrone2.video import H264Decoder
+
+    decoder = H264Decoder()
+    header = PaveHeader(payload_size=len(payload) + 4, frame_number=0, timestamp_ms=0, frame_type=frame_type)
+    pictures = []
+    for number in range(3):
+        pictures += decoder.decode(PaveFrame(replace(header, frame_number=number), b"\x00\x00\x00\x01" + payload))
+    if frame_type != FrameType.IDR:
+        assert decoder.stats.skipped_before_key == 3 and not pictures  # nothing before the first IDR
+    for picture in pictures:
+        assert picture.image.ndim == 3 and picture.image.shape[2] == 3
