@@ -15,7 +15,7 @@ from fastapi import FastAPI
 from pydantic import BaseModel, ConfigDict, Field
 
 # Modules adding panels, e.g. "web.tune".
-PANEL_MODULES: tuple[str, ...] = ()
+PANEL_MODULES: tuple[str, ...] = ("web.tune",)
 
 
 class Panel(BaseModel):
