@@ -9,6 +9,7 @@ can run them in a worker process.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -230,8 +231,12 @@ class DefaultPipeline:
                 evidence_o, evidence_w = _evidence(image_bgr, roi)
                 yaw_meas = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins)
                 yaw_meas = self._resolve_half_turn(yaw_meas, timestamp)
-            if yaw_meas is None and (orange.any() or white.any()) is False and disc.radius_px >= 3 * prm.yaw_min_disc_radius_px:
-                return self._nothing("green disc without ring or H: not the pad")
+            if yaw_meas is None and disc.radius_px >= 3 * prm.yaw_min_disc_radius_px:
+                # Big enough to show its ring and H: without them a green circle is not our pad.
+                inner = cv2.erode(region[roi], np.ones((5, 5), np.uint8))
+                marks = cv2.countNonZero(cv2.bitwise_and(cv2.bitwise_or(orange[roi], white[roi]), inner))
+                if marks < 0.01 * max(1, cv2.countNonZero(inner)):
+                    return self._nothing("green disc without ring or H: not the pad")
             per_method["ellipse"] = self._estimate(circle_sim, roll, pitch, att_sigma, False, timestamp, ("ellipse",), disc.rms_px)
             if yaw_meas is not None:
                 with_yaw = Similarity(circle_sim.scale, yaw_meas.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, yaw_meas.sigma), circle_sim.rms)
@@ -248,8 +253,10 @@ class DefaultPipeline:
                 yield disc_hyp
             polygon = h_polygon(white, gray, 12.0, 0.015, 0) if white.any() else None
             hint = yaw_meas.yaw if yaw_meas is not None else (self._last.yaw if self._last is not None and self._last.yaw is not None else None)
-            if polygon is not None and len(polygon.inner) == 4:
-                yield from _hypotheses_from_inner_corners(polygon.inner, self.pad, self.camera, roll, pitch, hint)
+            if polygon is not None and 4 <= len(polygon.inner) <= 6:
+                # approxPolyDP may add a vertex beside a corner: try every four of the concave vertices.
+                for quad in itertools.combinations(range(len(polygon.inner)), 4):
+                    yield from _hypotheses_from_inner_corners(polygon.inner[list(quad)], self.pad, self.camera, roll, pitch, hint)
             if self._last_similarity is not None and self._last is not None and timestamp - self._last.timestamp < 0.5:
                 yield self._last_similarity
 

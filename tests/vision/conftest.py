@@ -1,0 +1,48 @@
+"""Rendered frames at known poses, from the simulator's renderer (one scene per test session)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drivers.simulator.render import Scene
+from estimation.frames import body_to_pad
+from estimation.pipeline import build_pipeline
+
+
+@pytest.fixture(scope="session")
+def scene(settings):
+    return Scene.build(settings.pad)
+
+
+@pytest.fixture(scope="session")
+def camera(settings):
+    return settings.camera("sim")
+
+
+@pytest.fixture(scope="session")
+def render(scene, camera):
+    """``render(x, y, z, roll_deg=0, pitch_deg=0, yaw_deg=0, seed=0)`` → (BGR image, attitude in rad)."""
+
+    def _render(x, y, z, roll_deg=0.0, pitch_deg=0.0, yaw_deg=0.0, seed=0, **kwargs):
+        roll, pitch, yaw = (math.radians(a) for a in (roll_deg, pitch_deg, yaw_deg))
+        image = scene.render(camera, np.array([x, y, z]), body_to_pad(roll, pitch, yaw), rng=np.random.default_rng(seed), **kwargs)
+        return image, (roll, pitch)
+
+    return _render
+
+
+@pytest.fixture()
+def default_pipeline(settings, camera):
+    return build_pipeline("default", settings.vision, settings.pad, camera)
+
+
+@pytest.fixture()
+def thesis_pipeline(settings, camera):
+    return build_pipeline("thesis", settings.vision, settings.pad, camera)
+
+
+def yaw_error_deg(estimate_rad: float, truth_deg: float) -> float:
+    return math.degrees(math.remainder(estimate_rad - math.radians(truth_deg), 2 * math.pi))

@@ -1,0 +1,131 @@
+"""The default pipeline pinned on rendered frames at known poses: level, tilted, partial, rotated, and no pad."""
+
+from __future__ import annotations
+
+import math
+import pickle
+
+import cv2
+import numpy as np
+import pytest
+
+from drivers.simulator.render import Lighting
+from estimation.hsv import segment, to_hsv
+from tests.vision.conftest import yaw_error_deg
+
+
+def check(result, x, y, z, yaw_deg, tol_m, tol_yaw_deg=0.5):
+    est = result.estimate
+    assert est is not None, result.note
+    assert abs(est.x - x) < tol_m and abs(est.y - y) < tol_m and abs(est.z - z) < tol_m, (est.x, est.y, est.z)
+    assert est.yaw is not None, "yaw must be available"
+    assert abs(yaw_error_deg(est.yaw, yaw_deg)) < tol_yaw_deg
+    cov = est.covariance
+    assert cov.shape == (4, 4) and np.allclose(cov, cov.T) and np.all(np.linalg.eigvalsh(cov) > 0)
+    return est
+
+
+@pytest.mark.parametrize("z", [0.5, 1.0, 2.0, 5.0, 10.0])
+def test_level_hover_every_height(render, default_pipeline, z):
+    image, attitude = render(0.0, 0.0, z, yaw_deg=30.0, seed=int(z * 10))
+    est = check(default_pipeline.process(image, attitude, 1.0), 0.0, 0.0, z, 30.0, max(0.003, 0.002 * z), 1.0)
+    assert est.timestamp == 1.0
+    assert "ellipse" in est.methods
+
+
+@pytest.mark.parametrize("roll, pitch, z", [(10.0, 0.0, 1.0), (-10.0, 5.0, 3.0), (0.0, -10.0, 2.0), (7.0, 10.0, 5.0)])
+def test_tilt_is_compensated_from_the_attitude(render, default_pipeline, settings, camera, roll, pitch, z):
+    # Put the pad in view despite the tilt: the body is offset the way the tilt looks.
+    x, y = -z * math.tan(math.radians(pitch)) * 0.8, z * math.tan(math.radians(roll)) * 0.8
+    image, attitude = render(x, y, z, roll, pitch, yaw_deg=-40.0, seed=3)
+    check(default_pipeline.process(image, attitude, 0.0), x, y, z, -40.0, max(0.004, 0.002 * z), 1.0)
+    # The same frame read as if level is wrong by about z·tan(tilt): the tilt compensation is what fixes it.
+    from estimation.pipeline import build_pipeline
+
+    level = build_pipeline("default", settings.vision, settings.pad, camera).process(image, (0.0, 0.0), 0.0).estimate
+    assert level is not None
+    assert math.hypot(level.x - x, level.y - y) > 0.3 * z * math.tan(math.radians(max(abs(roll), abs(pitch))))
+
+
+@pytest.mark.parametrize("yaw_deg", [-170.0, -100.0, 95.0, 178.0])
+@pytest.mark.parametrize("z", [2.0, 6.0])
+def test_full_circle_yaw(render, default_pipeline, yaw_deg, z):
+    image, attitude = render(0.1, -0.1, z, 2.0, -1.0, yaw_deg=yaw_deg, seed=5)
+    check(default_pipeline.process(image, attitude, 0.0), 0.1, -0.1, z, yaw_deg, max(0.004, 0.002 * z), 1.0)
+
+
+def test_partial_view_at_0_3_m(render, default_pipeline):
+    # Body behind the pad centre so the camera (0.15 m forward) looks at the H; the disc rim is out of view.
+    image, attitude = render(-0.15, 0.02, 0.3, yaw_deg=12.0, seed=7)
+    est = check(default_pipeline.process(image, attitude, 0.0), -0.15, 0.02, 0.3, 12.0, 0.004, 0.5)
+    assert est.methods == ("corners",)
+
+
+def test_partial_view_tilted_at_0_3_m(render, default_pipeline):
+    image, attitude = render(-0.17, 0.0, 0.3, 5.0, -4.0, yaw_deg=-8.0, seed=8)
+    check(default_pipeline.process(image, attitude, 0.0), -0.17, 0.0, 0.3, -8.0, 0.006, 2.0)
+
+
+@pytest.mark.parametrize("where", [(4.0, 2.5, 2.0), (-5.0, -3.0, 6.0), (30.0, 0.0, 5.0)])
+def test_no_pad_in_view_reports_nothing(render, default_pipeline, where):
+    image, attitude = render(*where, seed=11)
+    result = default_pipeline.process(image, attitude, 0.0)
+    assert result.estimate is None
+    assert all(v is None for v in result.per_method.values())
+
+
+def test_a_plain_green_disc_is_not_the_pad(render, default_pipeline, settings):
+    image, attitude = render(0.0, 0.0, 2.0, seed=12)
+    green = settings.pad.colours.green.to_bgr()
+    # Paint the ring, arrow and H over with the disc's own green: a green circle is not our pad.
+    centre_v = 180 + 374.67 * 0.15 / (2.0 - 0.045)
+    cv2.circle(image, (320, int(round(centre_v))), int(374.67 * 0.32 / 1.955), green, -1)
+    assert default_pipeline.process(image, attitude, 0.0).estimate is None
+
+
+def test_empty_and_uniform_frames_report_nothing(default_pipeline):
+    for image in (np.zeros((360, 640, 3), np.uint8), np.full((360, 640, 3), (0, 102, 0), np.uint8)):
+        assert default_pipeline.process(image, (0.0, 0.0), 0.0).estimate is None
+
+
+def test_estimate_is_consistent_with_its_covariance(render, default_pipeline):
+    image, attitude = render(0.05, 0.03, 3.0, 1.0, 2.0, yaw_deg=60.0, seed=13)
+    est = default_pipeline.process(image, attitude, 0.0).estimate
+    err = np.array([est.x - 0.05, est.y - 0.03, est.z - 3.0])
+    assert np.all(np.abs(err) < 5 * est.std[:3])
+    # the tilt prior dominates x/y at height: their std grows with height, z's stays small
+    assert est.std[0] > est.std[2]
+
+
+def test_lighting_change_is_survived_and_learned(render, default_pipeline, settings):
+    dark, attitude = render(0.0, 0.0, 2.0, yaw_deg=10.0, seed=14, lighting=Lighting(exposure=0.3, ambient=1.0))
+    profile = settings.vision.hsv_profiles["sim"]
+    # The thesis' fixed box loses most of the disc at this exposure...
+    assert (segment(to_hsv(dark), profile.green) > 0).sum() < 2000
+    # ...the default pipeline finds it again and moves its green box towards what it sees.
+    for k in range(5):
+        result = default_pipeline.process(dark, attitude, 0.05 * k)
+        check(result, 0.0, 0.0, 2.0, 10.0, 0.006, 1.0)
+    assert default_pipeline.learned.green.v[0] < profile.green.v[0]
+
+
+def test_results_pickle_for_the_worker_process(render, default_pipeline):
+    image, attitude = render(0.0, 0.0, 1.0, seed=15)
+    result = default_pipeline.process(image, attitude, 2.5)
+    again = pickle.loads(pickle.dumps(result))
+    assert again.estimate.x == result.estimate.x and again.estimate.methods == result.estimate.methods
+    pickle.loads(pickle.dumps(default_pipeline))
+
+
+def test_annotation_draws_the_features(render, default_pipeline):
+    from estimation.annotate import annotate
+
+    image, attitude = render(0.0, 0.0, 1.0, yaw_deg=20.0, seed=16)
+    result = default_pipeline.process(image, attitude, 0.0)
+    drawn = annotate(image, result)
+    assert drawn.shape == image.shape and drawn is not image
+    assert np.count_nonzero(np.any(drawn != image, axis=2)) > 500
+    # blue edge points where the disc rim is
+    edge = result.features.edge_points[0]
+    patch = drawn[int(edge[1]) - 1 : int(edge[1]) + 2, int(edge[0]) - 1 : int(edge[0]) + 2].reshape(-1, 3)
+    assert any(tuple(p) == (255, 0, 0) for p in patch)

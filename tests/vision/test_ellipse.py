@@ -1,0 +1,72 @@
+"""Our Halir–Flusser fit against OpenCV's fitEllipse, and its refusals."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings as hsettings, strategies as st
+
+from estimation.ellipse import EllipseFitError, algebraic_residuals, fit_ellipse
+
+
+def ellipse_points(cx, cy, a, b, theta, n, noise, seed, arc=2 * math.pi):
+    t = np.linspace(0.0, arc, n, endpoint=False)
+    x = cx + a * np.cos(t) * math.cos(theta) - b * np.sin(t) * math.sin(theta)
+    y = cy + a * np.cos(t) * math.sin(theta) + b * np.sin(t) * math.cos(theta)
+    return np.column_stack((x, y)) + np.random.default_rng(seed).normal(0.0, noise, (n, 2))
+
+
+@hsettings(max_examples=40, deadline=None)
+@given(
+    cx=st.floats(50, 600), cy=st.floats(50, 300), a=st.floats(10, 300), ratio=st.floats(0.3, 1.0),
+    theta=st.floats(0, math.pi), seed=st.integers(0, 1000),
+)
+def test_matches_opencv_fit_ellipse(cx, cy, a, ratio, theta, seed):
+    pts = ellipse_points(cx, cy, a, a * ratio, theta, 80, 0.3, seed)
+    ours = fit_ellipse(pts)
+    (ocx, ocy), (w, h), _ = cv2.fitEllipse(pts.astype(np.float32))
+    tol = 0.02 * a + 0.2
+    assert abs(ours.cx - ocx) < tol and abs(ours.cy - ocy) < tol
+    assert abs(2 * ours.major - max(w, h)) < 2 * tol
+    assert abs(2 * ours.minor - min(w, h)) < 2 * tol
+
+
+def test_recovers_exact_parameters_without_noise():
+    pts = ellipse_points(312.25, 181.5, 120.0, 80.0, 0.4, 60, 0.0, 0)
+    e = fit_ellipse(pts)
+    assert e.cx == pytest.approx(312.25, abs=1e-6)
+    assert e.cy == pytest.approx(181.5, abs=1e-6)
+    assert e.major == pytest.approx(120.0, abs=1e-6)
+    assert e.minor == pytest.approx(80.0, abs=1e-6)
+    assert e.angle == pytest.approx(0.4, abs=1e-6)
+    assert np.abs(algebraic_residuals(np.array(e.conic), pts)).max() < 1e-6
+
+
+def test_partial_arc_still_fits():
+    pts = ellipse_points(100.0, 100.0, 200.0, 200.0, 0.0, 50, 0.05, 1, arc=math.pi / 2)
+    e = fit_ellipse(pts)
+    assert e.radius == pytest.approx(200.0, rel=0.01)
+
+
+@pytest.mark.parametrize(
+    "points, message",
+    [
+        (np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]), "at least 5"),
+        (np.array([[float(i), 2.0 * i] for i in range(10)]), "collinear"),
+        (np.zeros((10, 2)), "coincide"),
+    ],
+)
+def test_refuses_degenerate_points(points, message):
+    with pytest.raises(EllipseFitError, match=message):
+        fit_ellipse(points)
+
+
+def test_fit_is_ellipse_specific():
+    """Like the paper says: whatever the points, the answer is an ellipse (4ac - b² = 1), never a hyperbola."""
+    t = np.linspace(-2, 2, 40)
+    e = fit_ellipse(np.column_stack((np.cosh(t), np.sinh(t))))
+    a, b, c = e.conic[:3]
+    assert 4 * a * c - b * b > 0
