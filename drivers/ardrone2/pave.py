@@ -135,11 +135,13 @@ class PaveFramer:
         self._buffer = bytearray()
         self._chunks: list[bytes] = []
         self._chunk_header: PaveHeader | None = None
+        self._wanted = 0  # buffer length needed before parsing is worth retrying
         self.stats = FramerStats()
 
     def reset(self) -> None:
         """Drop buffered bytes and partial chunks (after a reconnect); the counters keep counting."""
         self._buffer.clear()
+        self._wanted = 0
         self._chunks, self._chunk_header = [], None
 
     @property
@@ -149,6 +151,9 @@ class PaveFramer:
     def feed(self, data: bytes | bytearray | memoryview) -> list[PaveFrame]:
         self._buffer += data
         frames: list[PaveFrame] = []
+        if len(self._buffer) < self._wanted:
+            return frames  # still inside the frame whose header was already read: nothing to re-parse
+        self._wanted = 0
         while True:
             start = self._buffer.find(SIGNATURE)
             if start < 0:
@@ -161,9 +166,12 @@ class PaveFramer:
                 self.stats.garbage_bytes += start
                 del self._buffer[:start]
             if len(self._buffer) < BASE_HEADER_SIZE:
+                self._wanted = BASE_HEADER_SIZE
                 return frames
             header_size = int.from_bytes(self._buffer[6:8], "little")
-            if len(self._buffer) < min(max(header_size, BASE_HEADER_SIZE), MAX_HEADER_SIZE + 1):
+            needed = min(max(header_size, BASE_HEADER_SIZE), MAX_HEADER_SIZE + 1)  # an absurd size is rejected below
+            if len(self._buffer) < needed:
+                self._wanted = needed
                 return frames
             try:
                 header = PaveHeader.unpack(bytes(self._buffer[: max(header_size, BASE_HEADER_SIZE)]))
@@ -173,6 +181,7 @@ class PaveFramer:
                 continue
             end = header.header_size + header.payload_size
             if len(self._buffer) < end:
+                self._wanted = end
                 return frames
             payload = bytes(self._buffer[header.header_size:end])
             del self._buffer[:end]

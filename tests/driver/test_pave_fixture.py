@@ -135,3 +135,15 @@ def test_corrupt_payload_is_counted_not_raised(fixtures_dir):
     junk = PaveFrame(frames[3].header, b"\x00\x00\x00\x01\x65" + b"\xff" * 500)
     decoder.decode(junk)  # must not raise
     assert decoder.stats.decoded + decoder.stats.errors >= 0
+
+
+def test_absurd_header_size_does_not_stall_the_stream(fixtures_dir):
+    frames = frames_of(fixtures_dir / "pave.bin")
+    bogus = bytearray(frames[0].pack()[:64])
+    bogus[6:8] = (60000).to_bytes(2, "little")
+    framer = PaveFramer()
+    out = []
+    stream = bytes(bogus) + bytes(200) + frames[1].pack()
+    for start in range(0, len(stream), 100):
+        out += framer.feed(stream[start:start + 100])
+    assert [f.header.frame_number for f in out] == [17563] and framer.stats.bad_headers == 1
