@@ -107,6 +107,7 @@ class DroneState:
     # Optical-flow position hold: displacement over the surface since the hold began.
     hold_displacement: np.ndarray = field(default_factory=lambda: np.zeros(2))
     hold_surface: str | None = None
+    hold_integral: np.ndarray = field(default_factory=lambda: np.zeros(2))
     altitude_ref: float | None = None
     acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
     angular_rates: np.ndarray = field(default_factory=lambda: np.zeros(3))  # body p, q, r
@@ -149,10 +150,11 @@ class FlightModel:
         state.motors_on = False
         self._follow_attachment(state, deck)
 
-    def place_flying(self, state: DroneState, position_w: np.ndarray, yaw_w: float) -> None:
+    def place_flying(self, state: DroneState, position_w: np.ndarray, yaw_w: float, deck: DeckPose) -> None:
+        """Hovering at a point, moving with the surface below (as a drone that had been holding there)."""
         state.attached_to = None
         state.position = np.array(position_w, dtype=float)
-        state.velocity = np.zeros(3)
+        state.velocity = self.surface_below(state.position, deck).velocity.copy()
         state.roll = state.pitch = state.yaw_rate = 0.0
         state.yaw = yaw_w
         state.ctrl = CtrlState.HOVERING
@@ -224,8 +226,15 @@ class FlightModel:
             if state.hold_surface != surface.kind:
                 state.hold_surface = surface.kind
                 state.hold_displacement = np.zeros(2)
-            state.hold_displacement = state.hold_displacement + v_rel * dt
-            a_des_w = -k.hover_kp_per_s2 * state.hold_displacement - k.hover_kv_per_s * v_rel
+                state.hold_integral = np.zeros(2)
+            # The trim learns the steady push of the wind and the ship's motion (the drone estimates these too).
+            reach = GRAVITY * math.tan(limits.euler_angle_max)
+            state.hold_integral = np.clip(state.hold_integral + k.hover_trim_per_s2 * v_rel * dt, -reach, reach)
+            if float(np.hypot(v_rel[0], v_rel[1])) > 0.3:
+                state.hold_displacement = np.zeros(2)  # still braking: hold where it comes to rest, do not fly back
+            else:
+                state.hold_displacement = state.hold_displacement + v_rel * dt
+            a_des_w = -k.hover_kp_per_s2 * state.hold_displacement - k.hover_kv_per_s * v_rel - state.hold_integral
             a_des_h = heading[:2, :2].T @ a_des_w
             pitch_ref = math.atan(a_des_h[0] / GRAVITY)
             roll_ref = -math.atan(a_des_h[1] * math.cos(state.pitch) / GRAVITY)

@@ -61,6 +61,7 @@ class SimFlightModel(_Section):
     drag_per_s: float = Field(0.5, gt=0, le=5, description="linear horizontal drag: terminal speed = g·tan(tilt)/drag")
     hover_kp_per_s2: float = Field(1.2, ge=0, le=20, description="position hold over the surface below (optical flow)")
     hover_kv_per_s: float = Field(2.0, ge=0, le=20, description="velocity damping of the hover hold")
+    hover_trim_per_s2: float = Field(0.8, ge=0, le=20, description="integral of the hold's velocity error: trims out wind and drift")
     altitude_kp_per_s: float = Field(1.5, ge=0, le=20, description="altitude hold when gaz is zero")
     takeoff_height: float = Field(1.0, gt=0.2, le=3, description="hover height above the surface after take-off")
     takeoff_vz: float = Field(0.6, gt=0, le=2)

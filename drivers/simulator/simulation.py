@@ -179,7 +179,7 @@ class Simulation:
         self.state = DroneState(position=np.zeros(3), velocity=np.zeros(3), battery_percent=sc.start.battery_percent)
         start = np.array(sc.start.position, dtype=float)
         if sc.start.flying:
-            self.flight.place_flying(self.state, self.deck.to_world(start), self.deck.yaw + sc.start_yaw)
+            self.flight.place_flying(self.state, self.deck.to_world(start), self.deck.yaw + sc.start_yaw, self.deck)
             self.link.takeoff = True  # it is flying: as if a client had been sending the take-off REF
         else:
             self.flight.place_on_deck(self.state, start, sc.start_yaw, self.deck)

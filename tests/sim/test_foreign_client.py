@@ -1,0 +1,97 @@
+"""Acceptance: a client that is not ours flies the simulator over real loopback sockets (SPEC §4 only)."""
+
+from __future__ import annotations
+
+import socket
+import struct
+import time
+
+import av
+import cv2
+import numpy as np
+
+from tests.sim.foreign import BIT_BOOTSTRAP, BIT_EMERGENCY, BIT_FLYING, BIT_NAVDATA_DEMO, REF_EMERGENCY, REF_LAND, REF_TAKEOFF, ForeignClient
+
+HOVERING, FLYING, LANDED = 4, 3, 2
+
+
+def read_pave(sock: socket.socket, seconds: float, client: ForeignClient) -> list[np.ndarray]:
+    """Read the video port for a while (keeping the drone fed with commands); decode from the first IDR."""
+    buffer = b""
+    end = time.monotonic() + seconds
+    sock.settimeout(0.05)
+    while time.monotonic() < end:
+        client.send(client.ref(REF_TAKEOFF), client.pcmd(hover=True))
+        try:
+            buffer += sock.recv(1 << 16)
+        except socket.timeout:
+            pass
+        client.drain()
+    decoder = av.CodecContext.create("h264", "r")
+    frames, offset, seen_idr = [], 0, False
+    while offset + 64 <= len(buffer):
+        assert buffer[offset:offset + 4] == b"PaVE"
+        header_size, payload_size = struct.unpack_from("<HI", buffer, offset + 6)
+        width, height = struct.unpack_from("<HH", buffer, offset + 16)  # display size (encoded is 640×368)
+        frame_type = buffer[offset + 30]
+        assert header_size == 64 and (width, height) == (640, 360)
+        if offset + header_size + payload_size > len(buffer):
+            break
+        seen_idr = seen_idr or frame_type == 1
+        if seen_idr:
+            for packet in decoder.parse(buffer[offset + header_size: offset + header_size + payload_size]):
+                frames.extend(f.to_ndarray(format="bgr24") for f in decoder.decode(packet))
+        offset += header_size + payload_size
+    return frames
+
+
+def test_foreign_client_handshakes_takes_off_climbs_and_sees_the_pad(sim_server, settings):
+    server, ports = sim_server
+    client = ForeignClient("127.0.0.1", ports.at, ports.navdata)
+    try:
+        first = client.handshake()
+        assert first.state & BIT_BOOTSTRAP and not first.options  # bootstrap: state only, until navdata_demo is set
+        client.send('CONFIG="general:navdata_demo","TRUE"', 'CONFIG="video:video_channel","1"')
+        time.sleep(0.3)
+        packet = client.drain()
+        assert packet.state & BIT_NAVDATA_DEMO and packet.demo is not None
+        assert packet.demo[0] >> 16 == LANDED and packet.demo[5] < 30
+        client.send("CTRL=5,0")
+
+        started = time.monotonic()
+        altitude_reached = None
+        while time.monotonic() - started < 8.0:
+            packet = client.fly(0.1, client.ref(REF_TAKEOFF), client.pcmd(hover=True))
+            if packet.demo[5] > 850:
+                altitude_reached = time.monotonic() - started
+                break
+        assert altitude_reached is not None, f"altitude only {packet.demo[5]} mm after 8 s"
+        packet = client.fly(1.0, client.ref(REF_TAKEOFF), client.pcmd(hover=True))
+        assert packet.state & BIT_FLYING and packet.demo[0] >> 16 == HOVERING
+        assert 850 < packet.demo[5] < 1250, packet.demo[5]
+
+        before = packet.demo[5]
+        packet = client.fly(1.5, client.ref(REF_TAKEOFF), client.pcmd(gaz=0.6))
+        assert packet.demo[0] >> 16 == FLYING
+        assert packet.demo[5] > before + 400, (before, packet.demo[5])  # 0.6 × 700 mm/s for 1.5 s, minus the lag
+
+        with socket.create_connection(("127.0.0.1", ports.video)) as video:
+            frames = read_pave(video, 2.0, client)
+        assert len(frames) >= 20
+        hsv = cv2.cvtColor(frames[-1], cv2.COLOR_BGR2HSV)
+        green = cv2.inRange(hsv, (50, 150, 60), (70, 255, 140)).mean() / 255
+        orange = cv2.inRange(hsv, (10, 150, 180), (25, 255, 255)).mean() / 255
+        white = cv2.inRange(hsv, (0, 0, 215), (180, 40, 255)).mean() / 255
+        assert green > 0.02 and orange > 0.001 and white > 0.002, (green, orange, white)
+
+        with socket.create_connection(("127.0.0.1", ports.control), timeout=2.0) as control:
+            time.sleep(0.1)
+            client.send("CTRL=4,0")
+            text = control.recv(1 << 16).decode("ascii")
+        assert "general:navdata_demo = TRUE" in text and "video:video_channel = 1" in text
+
+        client.send(client.ref(REF_EMERGENCY))
+        packet = client.fly(0.6, client.ref(REF_LAND))
+        assert packet.state & BIT_EMERGENCY and not packet.state & BIT_FLYING
+    finally:
+        client.close()
