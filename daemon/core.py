@@ -18,6 +18,7 @@ so the runtime can put it on the wire without waiting for a tick.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -125,6 +126,7 @@ class FlightCore:
         self._last_actions = Actions()
         self._warnings: tuple[str, ...] = ()
         self.navdata_ignored = 0
+        self._attitudes: deque[tuple[float, float, float]] = deque(maxlen=64)
         self.vision_rejected = 0
 
     # ---- inputs ----------------------------------------------------------------
@@ -141,12 +143,17 @@ class FlightCore:
             self.navdata_ignored += 1
             return
         f = nav.flu
+        # The ultrasound reads 0 standing on the deck; the body origin is then altitude_offset above it.
+        # When it is deaf (out of range) the drone reports its barometer instead: not a height over the deck.
+        deaf = bool(nav.state & DroneState.ULTRASOUND_DEAF)
+        altitude = None if deaf or not math.isfinite(f.altitude) else f.altitude + self.settings.ekf.altitude_offset
         try:
-            sample = InertialSample(t=t, roll=f.roll, pitch=f.pitch, yaw=f.yaw, velocity=np.array([f.vx, f.vy, f.vz]), altitude=f.altitude if f.altitude > 0 else None)
+            sample = InertialSample(t=t, roll=f.roll, pitch=f.pitch, yaw=f.yaw, velocity=np.array([f.vx, f.vy, f.vz]), altitude=altitude)
         except ValueError:
             self.navdata_ignored += 1
             return
         self._nav = sample
+        self._attitudes.append((t, f.roll, f.pitch))
         standstill = self._ctrl_state == CtrlState.LANDED
         self.ekf.on_navdata(sample)
         self.baseline.on_navdata(sample, standstill=standstill)
@@ -171,6 +178,13 @@ class FlightCore:
         if self.ekf.on_vision(fix):
             self._vision_capture_t = capture_t if self._vision_capture_t is None else max(self._vision_capture_t, capture_t)
         self.baseline.on_vision(fix)
+
+    def attitude_at(self, t: float) -> tuple[float, float] | None:
+        """Navdata (roll, pitch) nearest to ``t`` — e.g. an image's capture time, for the vision's tilt compensation."""
+        if not self._attitudes:
+            return None
+        _, roll, pitch = min(self._attitudes, key=lambda sample: abs(sample[0] - t))
+        return roll, pitch
 
     # ---- operator commands -------------------------------------------------------
 

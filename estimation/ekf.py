@@ -49,6 +49,7 @@ class EkfSettings(BaseModel):
     velocity_std: float = Field(0.08, gt=0, description="m/s navdata velocity measurement noise")
     altitude_std: float = Field(0.03, gt=0, description="m ultrasound altitude noise")
     altitude_max: float = Field(6.0, gt=0, description="m; the ultrasound is not trusted above this")
+    altitude_offset: float = Field(0.05, ge=0, description="m the body origin sits above the deck when the ultrasound reads 0 (standing)")
     altitude_over_pad_radius: float = Field(
         1.5, gt=0, description="m; the ultrasound only sees the deck within this horizontal distance of the pad"
     )
@@ -58,7 +59,11 @@ class EkfSettings(BaseModel):
     )
     vision_gate: float = Field(25.0, gt=0, description="Mahalanobis² gate for vision fixes (outliers beyond are dropped)")
     navdata_gate: float = Field(30.0, gt=0, description="Mahalanobis² gate for navdata velocity and altitude")
-    reinit_after_rejects: int = Field(5, ge=1, description="consecutive rejected fixes that restart the filter on vision")
+    reinit_after_rejects: int = Field(5, ge=1, description="consecutive rejected, mutually consistent fixes that restart the filter on vision")
+    reinit_after_s: float = Field(1.0, gt=0, description="...and they must span at least this long (a false detection seldom persists)")
+    reinit_spread: float = Field(0.15, gt=0, description="m; rejected fixes count as consistent when within this of each other")
+    max_fix_std: float = Field(0.5, gt=0, description="m; fixes whose own stated std exceeds this carry no usable information and are dropped")
+    altitude_check: float = Field(0.15, gt=0, description="m; a fix whose height disagrees with the ultrasound by more (plus 10 %) is dropped")
     vision_timeout_s: float = Field(0.5, gt=0, description="after this without a fix the source reads dead reckoning")
     video_latency_s: float = Field(
         0.1, ge=0, le=1.0, description="s from image capture to the frame's reception stamp (subtracted to get the capture time)"
@@ -104,8 +109,9 @@ class PadEkf:
         self._last_nav_update = -math.inf
         self._last_vision_t = -math.inf
         self._history: list[_Snapshot] = []
-        self._consecutive_rejects = 0
+        self._rejected: list[VisionFix] = []
         self._counts = dict(vision_applied=0, vision_rejected=0, vision_too_old=0, navdata_applied=0, navdata_rejected=0, reinitialised=0)
+        self._altitude: tuple[float, float] | None = None  # (t, body height over the deck by ultrasound)
         self._latest_nav: InertialSample | None = None
         omega = 2.0 * math.pi / settings.heave_period_s
         self._omega2 = omega * omega
@@ -135,8 +141,28 @@ class PadEkf:
         self._last_nav_update = sample.t
         self._push("nav", sample)
 
+    def plausible(self, fix: VisionFix) -> str | None:
+        """Why a fix cannot be right whatever the filter's state (None: plausible).
+
+        A fix that says it is unsure by metres carries nothing; one whose
+        height disagrees with the ultrasound is a false detection (at 0.3 m
+        the camera sees deck markings, not the whole pad).
+        """
+        s = self._s
+        stds = np.sqrt(np.clip(np.diag(np.asarray(fix.covariance))[:3], 0.0, None))
+        if float(np.max(stds)) > s.max_fix_std:
+            return f"stated std {float(np.max(stds)):.2f} m above {s.max_fix_std} m"
+        if self._altitude is not None and abs(self._altitude[0] - fix.t) < 0.2:
+            height = float(fix.position[2])
+            if abs(height - self._altitude[1]) > s.altitude_check + 0.1 * self._altitude[1]:
+                return f"height {height:.2f} m disagrees with the ultrasound's {self._altitude[1]:.2f} m"
+        return None
+
     def on_vision(self, fix: VisionFix) -> bool:
-        """Fuse a vision fix at its capture time; returns False when it was gated out or too old."""
+        """Fuse a vision fix at its capture time; returns False when it was gated out, implausible or too old."""
+        if self.plausible(fix) is not None:
+            self._counts["vision_rejected"] += 1
+            return False
         if self._x is None:
             self._initialise(fix)
             self._push("vision", fix)
@@ -222,7 +248,7 @@ class PadEkf:
             self._counts["reinitialised"] += 1
         self._x, self._p, self._t = x, p, fix.t
         self._last_vision_t = fix.t
-        self._consecutive_rejects = 0
+        self._rejected.clear()
         self._history.clear()
 
     def _push(self, kind: str, payload: InertialSample | VisionFix) -> None:
@@ -307,7 +333,9 @@ class PadEkf:
         r = np.eye(3) * s.velocity_std**2
         ok = self._update(np.asarray(sample.velocity, dtype=float), hx, h, r, s.navdata_gate)
         self._counts["navdata_applied" if ok else "navdata_rejected"] += 1
-        if sample.altitude is not None and 0.0 < sample.altitude < s.altitude_max and math.hypot(x[PX], x[PY]) < s.altitude_over_pad_radius:
+        over_deck = math.hypot(x[PX], x[PY]) < s.altitude_over_pad_radius
+        if sample.altitude is not None and 0.0 < sample.altitude < s.altitude_max and over_deck:
+            self._altitude = (sample.t, float(sample.altitude))
             # Height of the sensor above the deck: body height minus tilt effects are small at ±12°.
             ha = np.zeros((1, N_STATE))
             ha[0, ZD], ha[0, H] = 1.0, -1.0
@@ -341,12 +369,21 @@ class PadEkf:
         ok = self._update(z, hx, h, r[:rows, :rows], self._s.vision_gate, angle_rows=(3,) if rows == 4 else ())
         if ok:
             self._counts["vision_applied"] += 1
-            self._consecutive_rejects = 0
+            self._rejected.clear()
             self._last_vision_t = max(self._last_vision_t, fix.t)
             return True
         self._counts["vision_rejected"] += 1
-        self._consecutive_rejects += 1
-        if self._consecutive_rejects >= self._s.reinit_after_rejects:
-            self._initialise(fix)  # consistent fixes disagree with us: we are the outlier
+        self._rejected.append(fix)
+        horizon = fix.t - 2.0 * self._s.reinit_after_s
+        self._rejected = [f for f in self._rejected if f.t >= horizon]
+        if self._consistent_rejects():
+            self._initialise(fix)  # persistent, self-consistent fixes disagree with us: we are the outlier
             return True
         return False
+
+    def _consistent_rejects(self) -> bool:
+        s = self._s
+        if len(self._rejected) < s.reinit_after_rejects or self._rejected[-1].t - self._rejected[0].t < s.reinit_after_s:
+            return False
+        positions = np.stack([np.asarray(f.position, dtype=float) for f in self._rejected])
+        return float(np.max(np.linalg.norm(positions - positions.mean(axis=0), axis=1))) <= s.reinit_spread

@@ -17,6 +17,7 @@ EVALUATIONS: dict[str, str] = {
     "hover": "hover",
     "step": "step",
     "rotate": "rotate",
+    "landing": "landing",
 }
 
 

@@ -55,7 +55,7 @@ class LandingInputs:
 
     battery_percent: float | None = None
     landed: bool = False  # the drone's own state says LANDED
-    altitude: float | None = None  # ultrasound, for the open-loop search climb
+    altitude: float | None = None  # body height over the surface by ultrasound (search climb, touchdown)
 
 
 class AutonomousLanding:
@@ -315,6 +315,8 @@ class AutonomousLanding:
         assert self._committed_at is not None
         if self._land_at is None:
             height = None if estimate is None else float(estimate.position[2])
+            if height is not None and inputs.altitude is not None:
+                height = min(height, inputs.altitude)  # the ultrasound is the better judge of the last centimetres
             if height is None or height <= s.touchdown_height or t - self._committed_at >= s.final_descent_timeout_s:
                 self._land_at = t
                 why = "no estimate" if height is None else (f"height {height:.2f} m" if height <= s.touchdown_height else "final descent timed out")

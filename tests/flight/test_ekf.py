@@ -86,13 +86,32 @@ def test_outlier_fix_is_gated_and_consistent_disagreement_reinitialises():
     ekf = PadEkf(EkfSettings())
     fly(ekf, 4.0, seed=9)
     t = 4.0
-    far = VisionFix(t, np.array([3.0, -3.0, 1.0]), 0.0, np.diag([1e-4] * 4))
+    z = ekf.estimate(t).position[2]  # same height: only the horizontal position disagrees
+    far = VisionFix(t, np.array([3.0, -3.0, z]), 0.0, np.diag([1e-4] * 4))
     assert ekf.on_vision(far) is False
     assert ekf.stats.vision_rejected == 1
-    for k in range(EkfSettings().reinit_after_rejects):
-        ekf.on_vision(VisionFix(t + 0.01 * (k + 1), np.array([3.0, -3.0, 1.0]), 0.0, np.diag([1e-4] * 4)))
+    # A burst of the same false detection, shorter than reinit_after_s: still rejected.
+    for k in range(6):
+        assert ekf.on_vision(VisionFix(t + 0.05 * (k + 1), np.array([3.0, -3.0, z]), 0.0, np.diag([1e-4] * 4))) is False
+    assert ekf.stats.reinitialised == 0
+    # Persisting and self-consistent for over a second: we are the outlier, restart on vision.
+    for k in range(20):
+        ekf.on_vision(VisionFix(t + 0.35 + 0.05 * k, np.array([3.0, -3.0, z]), 0.0, np.diag([1e-4] * 4)))
     assert ekf.stats.reinitialised == 1
-    assert ekf.estimate(t + 0.06).position[0] == pytest.approx(3.0, abs=0.05)
+    assert ekf.estimate(t + 1.4).position[0] == pytest.approx(3.0, abs=0.05)
+
+
+def test_fix_contradicting_the_ultrasound_or_unsure_is_dropped():
+    ekf = PadEkf(EkfSettings())
+    fly(ekf, 4.0, seed=4)
+    t = 3.99
+    est = ekf.estimate(t)
+    ghost = VisionFix(t, np.array([est.position[0], est.position[1], est.position[2] + 0.8]), 0.0, np.diag([1e-4] * 4))
+    assert "ultrasound" in ekf.plausible(ghost)
+    assert ekf.on_vision(ghost) is False
+    unsure = VisionFix(t, est.position, 0.0, np.diag([4.0, 4.0, 1e-4, 1e-4]))
+    assert "stated std" in ekf.plausible(unsure)
+    assert ekf.plausible(VisionFix(t, est.position, est.yaw, np.diag([1e-4] * 4))) is None
 
 
 def test_fix_older_than_history_is_dropped_not_misapplied():
