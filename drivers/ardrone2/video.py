@@ -6,9 +6,11 @@ Decoding runs in the event loop: a 640×360 frame costs about 1 ms here
 latency; vision, which is slow, runs in its own worker process instead.
 
 P-frames are only decoded after a key frame: a stream may start with
-P-frames, and after a gap in frame numbers (a lost frame) the references are
-gone, so the decoder waits for the next IDR or I frame rather than hand out
-smeared images.
+P-frames, and after a lost reference picture the following P-frames would
+come out smeared, so the decoder then waits for the next IDR or I frame.
+Loss is judged from the H.264 slice headers' ``frame_num`` (see ``h264.py``),
+not from PaVE frame numbers, which also jump when the encoder merely skipped
+a camera frame.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from dataclasses import dataclass
 import av
 import numpy as np
 
+from drivers.ardrone2.h264 import FrameNumTracker
 from drivers.ardrone2.pave import FrameType, PaveFrame
 
 KEY_FRAME_TYPES = (FrameType.IDR, FrameType.I)
@@ -47,7 +50,8 @@ class DecoderStats:
     decoded: int = 0
     skipped_before_key: int = 0  # frames waiting for the first (or next) key frame
     errors: int = 0  # frames the codec rejected
-    gaps: int = 0  # jumps in frame numbers (lost frames)
+    gaps: int = 0  # jumps in PaVE frame numbers (informational: skipped camera frames or lost ones)
+    reference_losses: int = 0  # gaps in H.264 frame_num: a reference picture never arrived
 
 
 class H264Decoder:
@@ -71,13 +75,16 @@ class H264Decoder:
         self._synced = False
         self._has_parameter_sets = False  # SPS/PPS come with IDR frames; after one, an I frame can resync
         self._last_number: int | None = None
+        self._frame_nums = FrameNumTracker()
 
     def decode(self, frame: PaveFrame, received_at: float = 0.0) -> list[VideoFrame]:
         header = frame.header
         if self._last_number is not None and header.frame_number != self._last_number + 1:
             self.stats.gaps += 1
-            self._synced = self._synced and header.frame_type in KEY_FRAME_TYPES
         self._last_number = header.frame_number
+        if not self._frame_nums.check(frame.payload):
+            self.stats.reference_losses += 1
+            self._synced = self._synced and header.frame_type in KEY_FRAME_TYPES
         if not self._synced:
             if header.frame_type != FrameType.IDR and not (self._has_parameter_sets and header.frame_type == FrameType.I):
                 self.stats.skipped_before_key += 1
