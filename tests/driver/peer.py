@@ -42,6 +42,7 @@ class PeerState:
     command_ack: bool = False
     emergency: bool = False
     flying: bool = False
+    com_watchdog: bool = False  # the drone's own "commands stopped" flag; a client answers with COMWDG
     last_ref_emergency_bit: bool = False
     configs: dict[str, str] = field(default_factory=dict)
 
@@ -121,6 +122,8 @@ class FakeDrone:
                 elif command.mode == at.CTRL_MODE_GET_CONFIG:
                     for writer in self._control_writers:
                         writer.write(format_config(self.config_dump))
+            elif isinstance(command, at.Comwdg):
+                self.state.com_watchdog = False
             elif isinstance(command, at.Ref):
                 if command.emergency and not self.state.last_ref_emergency_bit:
                     self.state.emergency = not self.state.emergency
@@ -147,6 +150,8 @@ class FakeDrone:
             bits |= DroneState.EMERGENCY
         if self.state.flying:
             bits |= DroneState.FLYING
+        if self.state.com_watchdog:
+            bits |= DroneState.COM_WATCHDOG
         return int(bits)
 
     def packet(self) -> bytes:

@@ -240,3 +240,34 @@ async def test_cancelling_the_owner_cleans_up(driver_settings):
         sent = drone.stats.datagrams_sent
         await asyncio.sleep(0.2)
         assert drone.stats.datagrams_sent == sent  # nothing sends after exit
+
+
+async def test_com_watchdog_flag_is_answered_with_comwdg(driver_settings):
+    async with FakeDrone() as peer, Drone(driver_settings, host="127.0.0.1", ports=peer.ports) as drone:
+        assert not any(isinstance(c, at.Comwdg) for _, c in peer.commands())
+        peer.state.com_watchdog = True
+        await drone.wait_for(lambda nav: DroneState.COM_WATCHDOG in nav.state, 2.0)
+        await drone.wait_for(lambda nav: DroneState.COM_WATCHDOG not in nav.state, 2.0)
+        assert any(isinstance(c, at.Comwdg) for _, c in peer.commands())
+
+
+async def test_set_config_round_trip_and_timeout(driver_settings):
+    quick = driver_settings.model_copy(update={"ack_timeout_s": 0.4})
+    async with FakeDrone() as peer, Drone(quick, host="127.0.0.1", ports=peer.ports) as drone:
+        await drone.set_config("control:altitude_max", "3000")
+        assert peer.state.configs["control:altitude_max"] == "3000" and not peer.state.command_ack
+        peer.navdata_paused = True  # no navdata: no ack can be seen
+        with pytest.raises(LinkError, match="command-ack"):
+            await drone.set_config("control:outdoor", "FALSE")
+
+
+async def test_read_config_without_a_control_server_is_a_named_error(driver_settings):
+    from drivers.ardrone2.errors import ConfigReadError
+
+    async with FakeDrone() as peer:
+        ports = peer.ports
+        peer._control_server.close()
+        await peer._control_server.wait_closed()
+        async with Drone(driver_settings.model_copy(update={"control_timeout_s": 0.5}), host="127.0.0.1", ports=ports) as drone:
+            with pytest.raises(ConfigReadError):
+                await drone.read_config()
