@@ -469,6 +469,11 @@ class FlightDaemon(FlightDaemonApi):
 
     # ------------------------------------------------------------------ FlightDaemonApi
 
+    def transition_log(self) -> list[Transition]:
+        """Every mode, planner and safety transition of this flight so far, oldest first."""
+        core = [Transition(t=tr.t, kind=tr.kind, source=tr.from_state, target=tr.to_state, reason=tr.reason) for tr in self.core.transitions]
+        return sorted(core + list(self._events), key=lambda tr: tr.t)
+
     def snapshot(self) -> StateSnapshot:
         t = self._now()
         core = self.core.snapshot(t)

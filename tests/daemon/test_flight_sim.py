@@ -1,0 +1,66 @@
+"""The daemon against the simulator, end to end: take off, hover over the pad, land; the recording replays."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+
+import pytest
+from mcap.reader import make_reader
+
+from daemon import recorder as rec
+from daemon.interface import LandingRequest, Mode, SetPoint
+from daemon.replay import replay
+from tests.daemon.harness import flight, on_pad, transitions, wait_until
+
+ON_DECK = """
+name = "on-deck"
+[start]
+position = [0.0, 0.0, 0.0]
+flying = false
+"""
+
+pytestmark = pytest.mark.timeout(240)
+
+
+async def test_take_off_hover_over_pad_and_land(settings, tmp_path) -> None:
+    recording = tmp_path / "flight.mcap"
+    async with flight(settings, ON_DECK, tmp_path, record=True, recording_path=recording) as (daemon, sim, truth):
+        await wait_until(lambda: daemon.worker.alive, 60, "the vision worker")
+        await daemon.takeoff()
+        await wait_until(lambda: truth.latest and truth.latest["ctrl_state"] in ("FLYING", "HOVERING") and truth.latest["height_above_surface"] > 0.7, 30, "take-off")
+        await wait_until(lambda: daemon.core.fused_estimate(daemon._now()) is not None, 20, "a fused estimate from vision")
+        await daemon.set_setpoint(SetPoint(x=0.0, y=0.0, z=1.2, yaw_deg=0.0))
+        assert daemon.core.mode is Mode.SETPOINT
+        await asyncio.sleep(6.0)
+        hover = truth.lines[-int(2.0 * 50) :]  # the last ~2 s at the simulator's truth rate
+        for line in hover:
+            assert on_pad(line, 0.25), f"drifted off the pad while holding the set-point: {line['body_position_l']}"
+            assert abs(line["body_position_l"][2] - 1.2) < 0.3
+        snap = daemon.snapshot()
+        assert snap.fused is not None and snap.fused.std is not None and snap.fused.std[0] < 0.1
+        assert snap.rates.control_hz > 20 and snap.link.connected and snap.vision_worker.alive
+        await daemon.start_landing(LandingRequest(planner="autonomous"))
+        await wait_until(lambda: truth.latest["ctrl_state"] == "LANDED" or daemon.core.phase == "LANDED", 90, "touchdown")
+        await asyncio.sleep(0.5)
+        final = truth.latest
+        assert on_pad(final, settings.pad.disc_radius), f"landed off the pad at {final['body_position_l']}"
+        touchdown_error = math.hypot(*final["body_position_l"][:2])
+        print(f"touchdown error {touchdown_error * 100:.1f} cm")
+        phases = [tr.target for tr in transitions(daemon, "planner")]
+        assert "DESCEND" in phases and phases.index("DESCEND") < len(phases)
+        for tr in transitions(daemon):
+            assert tr.reason, f"transition without a reason: {tr}"
+    # The recording: a valid MCAP with the Foxglove image channel and every kind of message.
+    with open(recording, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    counts = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
+    for topic in (rec.CAMERA_TOPIC, rec.NAVDATA_TOPIC, rec.FUSED_TOPIC, rec.BASELINE_TOPIC, rec.VISION_TOPIC, rec.COMMAND_TOPIC, rec.TRANSITION_TOPIC, rec.TRUTH_TOPIC):
+        assert counts.get(topic, 0) > 0, f"nothing recorded on {topic}"
+    result = replay(recording, settings)
+    json.dumps(result)
+    assert result["frames"] > 20 and result["detections"] > 10
+    assert result["vision_vs_truth"]["n"] > 10 and result["vision_vs_truth"]["median_m"] < 0.1
+    assert result["fused_vs_recorded"]["n"] > 10
+    assert result["fused_vs_truth"]["n"] > 10 and result["fused_vs_truth"]["median_m"] < 0.15
