@@ -242,6 +242,14 @@ class RawMeasuresOption(NavdataOption):
     alt_temp_raw: int = i32()  # mm
     gradient: int = i16()
 
+    @property
+    def battery_v(self) -> float:
+        return self.vbat_raw / 1000.0
+
+    @property
+    def ultrasound_altitude_m(self) -> float:
+        return self.alt_temp_raw / 1000.0
+
 
 @_layout(3, "phys_measures")
 class PhysMeasuresOption(NavdataOption):
@@ -254,6 +262,18 @@ class PhysMeasuresOption(NavdataOption):
     alim3v3: int = u32()
     vref_epson: int = u32()
     vref_idg: int = u32()
+
+    @property
+    def specific_force_flu(self) -> tuple[float, float, float]:
+        """Accelerometer reading in m/s², FLU body axes (the drone's y and z point right and down)."""
+        ax, ay, az = self.phys_accs
+        return ax * _MG, -ay * _MG, -az * _MG
+
+    @property
+    def angular_rate_flu(self) -> tuple[float, float, float]:
+        """Gyroscope reading in rad/s about the FLU body axes."""
+        p, q, r = self.phys_gyros
+        return math.radians(p), -math.radians(q), -math.radians(r)
 
 
 @_layout(4, "gyros_offsets")
@@ -342,6 +362,14 @@ class AltitudeOption(NavdataOption):
     est_vb: tuple[float, ...] = _array("f", 2)
     est_state: int = u32()
 
+    @property
+    def altitude_vision_m(self) -> float:
+        return self.altitude_vision / 1000.0
+
+    @property
+    def altitude_raw_m(self) -> float:
+        return self.altitude_raw / 1000.0
+
 
 @_layout(11, "vision_raw")
 class VisionRawOption(NavdataOption):
@@ -378,6 +406,12 @@ class VisionOption(NavdataOption):
     gold_reset: int = u32()
     gold_x: float = f32()
     gold_y: float = f32()
+
+    @property
+    def body_velocity_flu(self) -> tuple[float, float, float]:
+        """The vision estimate of body velocity in m/s, FLU."""
+        vx, vy, vz = self.body_v
+        return vx / 1000.0, -vy / 1000.0, -vz / 1000.0
 
 
 @_layout(14, "vision_perf")
@@ -451,6 +485,10 @@ class PressureRawOption(NavdataOption):
     ut: int = i16()
     temperature: int = i32()  # 0.1 °C
     pressure: int = i32()  # Pa
+
+    @property
+    def temperature_c(self) -> float:
+        return self.temperature / 10.0
 
 
 @_layout(22, "magneto")
@@ -627,6 +665,7 @@ class DroneKinematics:
 
 
 _MDEG = math.pi / 180_000.0
+_MG = 9.80665 / 1000.0  # milli-g → m/s²
 
 
 def _wrap(angle: float) -> float:

@@ -180,3 +180,20 @@ def test_checksum_and_byte_exact_rebuild(nav, raw):
     assert nav.checksum == sum(raw[:-8]) & 0xFFFFFFFF
     rebuilt = encode_navdata(nav.state, nav.sequence, nav.options.values(), nav.vision_flag, nav.header)
     assert rebuilt == raw
+
+
+def test_si_flu_views_of_the_sensor_options(nav):
+    raw = nav.options["raw_measures"]
+    assert raw.battery_v == 11.686 and raw.ultrasound_altitude_m == 0.243
+    phys = nav.options["phys_measures"]
+    fx, fy, fz = phys.specific_force_flu
+    # standing almost level: about +1 g up in FLU; nose-up pitch puts a positive share on x,
+    # right-side-down roll a positive share on the left (y) axis
+    assert 9.0 < fz < 9.9 and fx > 0 and fy > 0
+    p, q, r = phys.angular_rate_flu
+    assert p == pytest.approx(math.radians(-0.11236488074064255)) and q == pytest.approx(-math.radians(0.06872134655714035))
+    altitude = nav.options["altitude"]
+    assert altitude.altitude_vision_m == 0.243 and altitude.altitude_raw_m == 0.243
+    vx, vy, vz = nav.options["vision"].body_velocity_flu
+    assert vx == pytest.approx(0.05845191329717636e-3) and vy == pytest.approx(0.8817280530929565e-3)
+    assert nav.options["pressure_raw"].temperature_c == 43.5
