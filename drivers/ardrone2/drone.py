@@ -28,7 +28,7 @@ from typing import Generic, TypeVar
 from drivers.ardrone2 import at
 from drivers.ardrone2.control import read_config
 from drivers.ardrone2.errors import DriverError, LinkError, NavdataError
-from drivers.ardrone2.navdata import NAVDATA_START, CtrlState, DroneState, Navdata, parse_navdata
+from drivers.ardrone2.navdata import NAVDATA_START, DroneState, Navdata, parse_navdata
 from drivers.ardrone2.pave import PaveFramer
 from drivers.ardrone2.settings import DriverPorts, DriverSettings
 from drivers.ardrone2.video import H264Decoder, VideoFrame
@@ -38,7 +38,6 @@ T = TypeVar("T")
 
 _CLOSED = object()
 _RECONNECT_S = 0.5
-FLYING_STATES = (CtrlState.FLYING, CtrlState.HOVERING, CtrlState.GOTOFIX, CtrlState.TAKEOFF)
 
 
 @dataclass(frozen=True, slots=True)
