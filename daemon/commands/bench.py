@@ -11,6 +11,7 @@ BENCHMARKS: dict[str, str] = {
     "vision": "vision",
     "driver": "driver",
     "sim": "sim",
+    "flight": "flight",
 }
 
 
