@@ -262,17 +262,27 @@ class DefaultPipeline:
 
         best_points, best_hyp = None, None
         best_score = -1.0
+        disc_vetoed = False
         for hyp in hypotheses():
-            if circle_sim is not None and not _agrees(hyp, circle_sim, disc.radius_px, self.pad.disc_radius):
-                continue
             matched = self._refine_points(gray, hyp, roll, pitch)
             if matched is None or (len(matched[0]) < 3 and hyp is not disc_hyp):
+                continue
+            agrees = circle_sim is None or _agrees(hyp, circle_sim, disc.radius_px, self.pad.disc_radius)
+            if not agrees:
+                # Consensus across methods: four or more corners that agree with each other outvote a rim fit.
+                if len(matched[0]) >= 4 and len(matched[0]) > best_score:
+                    disc_vetoed = True
+                    best_score, best_points, best_hyp = float(len(matched[0])), matched, hyp
                 continue
             score = len(matched[0]) + (0.5 if hyp is disc_hyp else 0.0)
             if score > best_score:
                 best_score, best_points, best_hyp = score, matched, hyp
+                disc_vetoed = False
             if hyp is disc_hyp and len(matched[0]) >= 4:
                 break  # the disc and the pattern agree with enough corners: no need to search further
+        if disc_vetoed:
+            disc, circle_sim, yaw_meas = None, None, None
+            per_method["ellipse"] = per_method["arrow"] = None
         sigma_pt = prm.corner_sigma_px / self.focal
         sigma_edge = prm.edge_sigma_px / self.focal
         corner_sim = None
@@ -364,7 +374,7 @@ class DefaultPipeline:
         # The disc's rim borders deck or sea; a green edge against the orange ring or the white H is
         # an inner edge (close above the pad) and must not be fitted as the rim.
         outside = _sample_bgr(image_bgr, edge_px + 2.0 * ellipse_normals(ellipse, edge_px))
-        rim = ((outside[:, 2] - outside[:, 0]) < 100) & (outside.min(axis=1) < 180)
+        rim = ((outside[:, 2] - outside[:, 0]) < 60) & (outside.min(axis=1) < 170)
         edge_px = edge_px[rim]
         edge_w = to_level_plane(edge_px, self.camera, roll, pitch)
         ok = np.isfinite(edge_w).all(axis=1)
@@ -382,11 +392,37 @@ class DefaultPipeline:
         except PoseSolveError:
             return None
         rms_px = float(np.sqrt(np.mean(res**2))) * self.focal
+        # The H.264 stream carries colour at half resolution, so the rim's size is read again from the
+        # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
+        # the colour edge, which the deck's brightness texture cannot pull sideways.
+        scale = self._luma_scale(image_bgr, (x0, y0, x1, y1), edge_px, params, roll, pitch)
+        if scale is not None:
+            params = np.array([scale, params[1], params[2]])
         radius_px = params[0] * self.pad.disc_radius * self.focal
         if rms_px > 1.0 or not (0.02 < params[0] < 20.0):
             return None
         region = hull_mask(contour, (h, w))
         return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
+
+    def _luma_scale(self, image_bgr, box, edge_px, params, roll, pitch) -> float | None:
+        x0, y0, x1, y1 = box
+        luma = -cv2.cvtColor(image_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY).astype(np.float32)
+        w = to_level_plane(edge_px, self.camera, roll, pitch)
+        d = w - params[1:]
+        n_w = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+        ahead = from_level_plane(w + n_w * (1.0 / self.focal), self.camera, roll, pitch)
+        normals = ahead - edge_px
+        normals /= np.maximum(np.hypot(normals[:, 0], normals[:, 1]), 1e-12)[:, None]
+        refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=15.0)
+        if len(refined.points) < 0.5 * len(edge_px):
+            return None
+        lw = to_level_plane(refined.points + (x0, y0), self.camera, roll, pitch)
+        dist = np.hypot(*(lw - params[1:]).T)
+        med = float(np.median(dist))
+        keep = np.abs(dist - med) * self.focal < self.params.edge_outlier_px
+        if keep.sum() < 12:
+            return None
+        return float(np.mean(dist[keep])) / self.pad.disc_radius
 
     def _circle_similarity(self, disc: _Disc) -> Similarity:
         s, tx, ty = disc.params
