@@ -31,6 +31,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import socket
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,6 +92,8 @@ class _TcpClients:
                 pass
         except (ConnectionError, OSError):
             pass
+        except asyncio.CancelledError:
+            pass  # server shutting down: end quietly (asyncio would log a cancelled handler as an error)
         finally:
             self.writers.discard(writer)
             self.waiting_for_idr.discard(writer)
@@ -156,7 +159,8 @@ class SimServer:
         self._encoder: PaveEncoder | None = None
         self.latency_s = self.config.video.latency_ms / 1000.0
         self.ticks_per_datagram = max(1, round(self.config.fast_tick_s / self.sim.dt))
-        self.datagrams = 0
+        self.datagrams = 0  # AT datagrams received
+        self.processed = 0  # fast mode: AT datagrams whose ticks have run and whose output is sent
         self._last_navdata: bytes | None = None
 
     # ------------------------------------------------------------------ lifecycle
@@ -173,6 +177,8 @@ class SimServer:
         await asyncio.to_thread(lambda: self.sim.scene)  # build the textures (~1 s) before the first frame is due
         p = self.wanted_ports
         at_transport, _ = await loop.create_datagram_endpoint(lambda: _AtProtocol(self), local_addr=(self.host, p.at))
+        with contextlib.suppress(OSError):  # room for a fast-mode client that runs ahead (the kernel may cap it)
+            at_transport.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         nav_transport, _ = await loop.create_datagram_endpoint(lambda: _NavdataProtocol(self), local_addr=(self.host, p.navdata))
         self._navdata_transport = nav_transport
         self._transports += [at_transport, nav_transport]
@@ -331,3 +337,4 @@ class SimServer:
             await self.video.drain()
             await self.truth.drain()
             await self.control.drain()
+            self.processed += 1

@@ -73,6 +73,12 @@ class ForeignClient:
         self.last = parse(data)
         return self.last
 
+    def handshake_raw(self) -> bytes:
+        self.nav.sendto(b"\x01\x00\x00\x00", self.navdata_address)
+        data, _ = self.nav.recvfrom(4096)
+        self.last = parse(data)
+        return data
+
     def send(self, *commands: str) -> None:
         text = ""
         for command in commands:
