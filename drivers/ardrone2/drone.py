@@ -197,6 +197,8 @@ class Drone:
 
     async def connect(self) -> None:
         """Open the sockets, start the keep-alive and link monitor, run the handshake (LinkError on timeout)."""
+        if self._closed or self._at is not None:
+            raise DriverError("a Drone connects once; create a new one to reconnect")
         loop = asyncio.get_running_loop()
         self._config_lock = asyncio.Lock()
         try:

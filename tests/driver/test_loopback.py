@@ -271,3 +271,15 @@ async def test_read_config_without_a_control_server_is_a_named_error(driver_sett
         async with Drone(driver_settings.model_copy(update={"control_timeout_s": 0.5}), host="127.0.0.1", ports=ports) as drone:
             with pytest.raises(ConfigReadError):
                 await drone.read_config()
+
+
+async def test_a_drone_object_connects_once(driver_settings):
+    async with FakeDrone() as peer:
+        drone = Drone(driver_settings, host="127.0.0.1", ports=peer.ports)
+        async with drone:
+            with pytest.raises(DriverError, match="connects once"):
+                await drone.connect()
+        with pytest.raises(DriverError, match="connects once"):
+            await drone.connect()
+        with pytest.raises(LinkError):
+            await drone.emergency()  # closed: a named error, not a silent no-op
