@@ -83,3 +83,28 @@ def test_gap_longer_than_max_step_is_not_integrated():
     dr.fix(0.0, np.zeros(3), 0.0)
     state = dr.update(_sample(2.0, 0.0, [1.0, 0, 0]))
     assert state.position[0] == 0.0
+
+
+def test_baseline_chain_tracks_then_dead_reckons_with_growing_uncertainty():
+    from estimation.baseline import BaselineEstimator, BaselineSettings
+    from estimation.fused import EstimateSource
+    from tests.flight.helpers import circle_flight, navdata_from, vision_from
+
+    est = BaselineEstimator(BaselineSettings(dead_reckoning=DeadReckoningSettings(calibration_s=0.0)))
+    rng = np.random.default_rng(0)
+    errors, stds = [], []
+    for i in range(500):  # 10 s at 50 Hz; vision at ~17 Hz for the first 6 s
+        t = i * 0.02
+        truth = circle_flight(t, heave_amp=0.0)
+        est.on_navdata(navdata_from(truth, rng))
+        if i % 3 == 0 and t < 6.0:
+            est.on_vision(vision_from(truth, rng))
+        out = est.estimate(t)
+        if out is not None and t > 2.0:
+            errors.append((t, np.linalg.norm(out.position[:2] - truth.position[:2]), out.source))
+            stds.append(out.horizontal_std)
+    with_vision = [e for t, e, src in errors if t < 6.0]
+    assert np.median(with_vision) < 0.1  # the thesis chain lags (filter delay) but follows
+    assert all(src is EstimateSource.DEAD_RECKONING for t, _, src in errors if t > 6.6)
+    assert stds[-1] > 2 * stds[len(with_vision) // 2]
+    assert errors[-1][1] < 0.5  # 4 s of dead reckoning on good velocities
