@@ -30,7 +30,7 @@ BLACK: Rgb = (0, 0, 0)
 GREY: Rgb = (128, 128, 128)
 
 MARGIN_MM = 15.0  # clear paper around the disc so its edge contrasts with the surroundings
-CAPTION_BAND_MM = 40.0  # below the disc: scale bar and captions
+CAPTION_BAND_MM = 44.0  # below the disc: scale bar and captions
 HEADER_BAND_MM = 22.0  # above the disc: the bow marker
 SCALE_BAR_MM = 100.0
 
@@ -188,10 +188,15 @@ def draw_pad(geometry: PadGeometry, diameter_mm: float | None = None) -> PadDraw
                       shapes=tuple(shapes + blocks), lines=tuple(lines), texts=tuple(texts))
 
 
+def _scale_bar_top(page: PadDrawing) -> float:
+    """The scale bar sits under the captions, which start 8 mm below the disc."""
+    return page.height - MARGIN_MM - CAPTION_BAND_MM + 26.0
+
+
 def _scale_bar_blocks(page: PadDrawing) -> list[Shape]:
     """A 100 mm bar of alternating 10 mm black/white blocks below the disc."""
     u0 = page.width / 2.0 - SCALE_BAR_MM / 2.0
-    v0 = page.height - CAPTION_BAND_MM - MARGIN_MM + 22.0
+    v0 = _scale_bar_top(page)
     blocks: list[Shape] = []
     for i in range(0, int(SCALE_BAR_MM // 10), 2):
         a = u0 + 10.0 * i
@@ -211,7 +216,7 @@ def _annotations(page: PadDrawing, geometry: PadGeometry, diameter: float) -> tu
     texts.append(Text((cu + 8.0, top - 4.0), 5.0, "BOW  (+x of the pad frame)", anchor="start"))
     # Scale bar frame and ticks under the disc.
     u0 = cu - SCALE_BAR_MM / 2.0
-    v0 = page.height - CAPTION_BAND_MM - MARGIN_MM + 22.0
+    v0 = _scale_bar_top(page)
     lines.append(Line((u0, v0), (u0 + SCALE_BAR_MM, v0), 0.25))
     lines.append(Line((u0, v0 + 3.0), (u0 + SCALE_BAR_MM, v0 + 3.0), 0.25))
     for i in range(int(SCALE_BAR_MM // 10) + 1):
@@ -223,6 +228,8 @@ def _annotations(page: PadDrawing, geometry: PadGeometry, diameter: float) -> tu
     texts.append(Text((cu, first + 6.5), 3.5,
                       f"Green disc {diameter:.0f} mm (configured pad.disc_radius = {diameter / 2000.0:.4f} m). "
                       "Print at 100 % (no 'fit to page')."))
+    # White paper left around the disc reads as the H's white and confuses the vision.
+    texts.append(Text((cu, first + 12.0), 3.5, "Cut along the edge of the green disc and lay it on a plain, non-white surface."))
     return lines, texts
 
 
@@ -276,15 +283,20 @@ def rasterise(drawing: PadDrawing, px_per_mm: float, supersample: int = 4) -> np
             continue
         origin = np.array([c0, r0], dtype=float) / px_per_mm
         mask = np.zeros(((r1 - r0) * supersample, (c1 - c0) * supersample), dtype=np.uint8)
+        # Circles as fine polygons: cv2.circle approximates large circles by 5° chords (0.4 mm on this disc).
+        # cv2 fills every sample pixel an edge rounds to, half a sample too much on each side on
+        # average, so outlines are inset by half a sample first (``inset``, in mm).
+        inset = 0.5 / scale
         if isinstance(shape, Disc):
-            centre = tuple(int(c) for c in to_fixed(np.asarray(shape.centre) - origin))
-            cv2.circle(mask, centre, round(shape.radius * scale * fixed), 255, -1, cv2.LINE_8, shift)
+            centre = np.asarray(shape.centre) - origin
+            cv2.fillPoly(mask, [to_fixed(_circle_polygon(centre, shape.radius - inset, scale))], 255, cv2.LINE_8, shift)
         elif isinstance(shape, Annulus):
-            centre = tuple(int(c) for c in to_fixed(np.asarray(shape.centre) - origin))
-            cv2.circle(mask, centre, round(shape.outer_radius * scale * fixed), 255, -1, cv2.LINE_8, shift)
-            cv2.circle(mask, centre, round(shape.inner_radius * scale * fixed), 0, -1, cv2.LINE_8, shift)
+            centre = np.asarray(shape.centre) - origin
+            cv2.fillPoly(mask, [to_fixed(_circle_polygon(centre, shape.outer_radius - inset, scale))], 255, cv2.LINE_8, shift)
+            # Clearing the hole follows the same rule, so the hole is drawn half a sample smaller too.
+            cv2.fillPoly(mask, [to_fixed(_circle_polygon(centre, shape.inner_radius - inset, scale))], 0, cv2.LINE_8, shift)
         else:
-            cv2.fillPoly(mask, [to_fixed(np.asarray(shape.points) - origin)], 255, cv2.LINE_8, shift)
+            cv2.fillPoly(mask, [to_fixed(_inset_polygon(np.asarray(shape.points) - origin, inset))], 255, cv2.LINE_8, shift)
         coverage = cv2.resize(mask, (c1 - c0, r1 - r0), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
         colour = np.array(shape.rgb[::-1], dtype=np.float32)
         window = image[r0:r1, c0:c1]
@@ -297,6 +309,27 @@ def rasterise(drawing: PadDrawing, px_per_mm: float, supersample: int = 4) -> np
     for text in drawing.texts:
         _put_text(out, text, px_per_mm)
     return out
+
+
+def _circle_polygon(centre: np.ndarray, radius_mm: float, px_per_mm: float, sagitta_px: float = 0.01) -> np.ndarray:
+    """Vertices of a circle (page mm) whose chords stay within ``sagitta_px`` of the true arc."""
+    radius_px = max(radius_mm * px_per_mm, 1.0)
+    count = max(32, math.ceil(math.pi / math.acos(max(-1.0, 1.0 - sagitta_px / radius_px))))
+    angles = np.arange(count) * (2.0 * math.pi / count)
+    return np.asarray(centre) + radius_mm * np.column_stack([np.cos(angles), np.sin(angles)])
+
+
+def _inset_polygon(points: np.ndarray, distance: float) -> np.ndarray:
+    """Move every edge of a simple polygon inward by ``distance`` (mitred corners)."""
+    p = np.asarray(points, dtype=float)
+    area2 = float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
+    edges = np.roll(p, -1, axis=0) - p
+    normals = np.column_stack([-edges[:, 1], edges[:, 0]]) / np.linalg.norm(edges, axis=1)[:, None]
+    if area2 < 0:  # clockwise in these coordinates: the left normal points outward
+        normals = -normals
+    before, after = np.roll(normals, 1, axis=0), normals  # edges ending / starting at each vertex
+    miter = (before + after) / (1.0 + np.sum(before * after, axis=1))[:, None]
+    return p + distance * miter
 
 
 def _bounds(shape: Shape) -> tuple[np.ndarray, np.ndarray]:

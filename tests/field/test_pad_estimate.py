@@ -36,7 +36,6 @@ def printed(tmp_path_factory):
 
 
 DECK_BGR = (98, 96, 92)
-CUT_INSIDE_MM = 0.5  # scissors run just inside the edge so no white paper fringe stays
 
 
 def photograph(sheet: MipTexture, cut: MipTexture, camera, position, yaw) -> np.ndarray:
@@ -49,7 +48,9 @@ def photograph(sheet: MipTexture, cut: MipTexture, camera, position, yaw) -> np.
     render_textured_plane(paper, sheet.levels[level], sheet.texel_to_plane(level), plane, camera, r_lc, centre)
     render_textured_plane(alpha, cut.levels[level], cut.texel_to_plane(level), plane, camera, r_lc, centre)
     a = alpha.astype(np.float32) / 255.0
-    image = (1.0 - a) * np.array(DECK_BGR, np.float32) + a * paper.astype(np.float32)
+    # ``sheet`` is premultiplied by the cut's coverage, so averaging it into coarse mip levels never
+    # lets the trimmed-off white paper bleed into the disc's edge.
+    image = (1.0 - a) * np.array(DECK_BGR, np.float32) + paper.astype(np.float32)
     return np.clip(np.round(image), 0, 255).astype(np.uint8)
 
 
@@ -57,7 +58,7 @@ def cut_out_mask(shape, layout, px_per_mm: float) -> np.ndarray:
     """Coverage of the sheet that remains after cutting along the disc's edge (anti-aliased, 3 channels)."""
     rows, cols = np.mgrid[0:shape[0], 0:shape[1]].astype(np.float64)
     r_mm = np.hypot((cols + 0.5) / px_per_mm - layout.centre[0], (rows + 0.5) / px_per_mm - layout.centre[1])
-    coverage = np.clip((layout.disc.radius - CUT_INSIDE_MM - r_mm) * px_per_mm + 0.5, 0.0, 1.0)
+    coverage = np.clip((layout.disc.radius - r_mm) * px_per_mm + 0.5, 0.0, 1.0)
     return np.dstack([np.round(coverage * 255).astype(np.uint8)] * 3)
 
 
@@ -71,8 +72,10 @@ def test_estimate_on_the_printed_png_recovers_the_pose(printed, tmp_path):
     texel = 1.0 / (px_per_mm * 1000.0)  # metres per PNG pixel at true scale
     # Texel (col, row) centre → pad plane: x up the sheet, y to its left (the print's top view).
     first = (layout.centre[1] / 1000.0 - 0.5 * texel, layout.centre[0] / 1000.0 - 0.5 * texel)
-    texture = MipTexture.build(sheet, texel, first, column_axis=(0.0, -1.0), row_axis=(-1.0, 0.0))
-    cut = MipTexture.build(cut_out_mask(sheet.shape, layout, px_per_mm), texel, first, column_axis=(0.0, -1.0), row_axis=(-1.0, 0.0))
+    coverage = cut_out_mask(sheet.shape, layout, px_per_mm)
+    premultiplied = np.round(sheet.astype(np.float32) * (coverage.astype(np.float32) / 255.0)).astype(np.uint8)
+    texture = MipTexture.build(premultiplied, texel, first, column_axis=(0.0, -1.0), row_axis=(-1.0, 0.0))
+    cut = MipTexture.build(coverage, texel, first, column_axis=(0.0, -1.0), row_axis=(-1.0, 0.0))
     from estimation.pipeline import build_pipeline
 
     for i, (position, yaw) in enumerate(POSES):
@@ -86,5 +89,5 @@ def test_estimate_on_the_printed_png_recovers_the_pose(printed, tmp_path):
         error = np.linalg.norm(np.array([est.x, est.y, est.z]) - np.array(position))
         print(f"pose {position} yaw {math.degrees(yaw):.0f}°: position error {1000 * error:.1f} mm (z {1000 * (est.z - position[2]):+.1f} mm), "
               f"yaw {None if est.yaw is None else round(math.degrees(est.yaw), 2)}°")
-        assert error < 0.01 * position[2] + 0.01
-        assert est.yaw is not None and abs(math.remainder(est.yaw - yaw, 2 * math.pi)) < math.radians(2.0)
+        assert error < 0.003 * position[2] + 0.003  # a few mm: print and estimator share one geometry
+        assert est.yaw is not None and abs(math.remainder(est.yaw - yaw, 2 * math.pi)) < math.radians(1.0)

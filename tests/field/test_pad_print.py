@@ -241,3 +241,48 @@ def test_bad_arguments_get_one_clear_line(tmp_path, monkeypatch, capsys, argv, f
     assert main(["pad", *argv]) == 2
     err = capsys.readouterr().err
     assert err.startswith("helideck: error:") and fragment in err and "Traceback" not in err
+
+
+def test_png_measures_to_spec(tmp_path):
+    """Integrated coverage along lines through the PNG gives edge positions to a fraction of a pixel."""
+    import cv2
+
+    from daemon.settings import load_settings
+    from estimation.pad_drawing import draw_pad
+
+    ppm = 2.0
+    out = tmp_path / "pad.png"
+    assert main(["pad", "--out", str(out), "--px-per-mm", str(ppm)]) == 0
+    image = cv2.imread(str(out)).astype(float) / 255.0
+    layout = draw_pad(load_settings().pad)
+    cu, cv = layout.centre[0] * ppm, layout.centre[1] * ppm  # pixel-edge coordinates of the pad centre
+
+    def row(v_mm):  # image row through page v (mm)
+        return image[int(cv + v_mm * ppm)]
+
+    def col(u_mm):
+        return image[:, int(cu + u_mm * ppm)]
+
+    # Disc: the red channel is 1 on paper and 0 on green; between 350 and 393 mm from the centre the
+    # paper's share of a line, in pixels, says where the edge is: radius = 393 mm - paper length.
+    c, r = int(round(cu)), int(round(cv))
+    spans = {
+        "right": image[r, c + int(350 * ppm):c + int(393 * ppm), 2],
+        "left": image[r, c - int(393 * ppm):c - int(350 * ppm), 2],
+        "down": image[r + int(350 * ppm):r + int(393 * ppm), c, 2],
+        "up": image[r - int(393 * ppm):r - int(350 * ppm), c, 2],
+    }
+    for direction, span in spans.items():
+        radius = 393.0 - span.sum() / ppm
+        assert abs(radius - DISC_R) <= 0.1, f"disc radius {radius:.3f} mm towards the {direction}"
+    # Ring: on the green channel green is 102/255 and orange 149/255, so the orange share of a line
+    # crossing the ring (230 to 275 mm from the centre) is its width.
+    green_level, orange_level = 102 / 255, 149 / 255
+    crossing = image[r, c + int(230 * ppm):c + int(275 * ppm), 1]
+    ring_width = ((crossing - green_level) / (orange_level - green_level)).sum() / ppm
+    assert abs(ring_width - RING_W) <= 0.1, f"ring width {ring_width:.3f} mm"
+    # H: blue channel is 1 on white, 0 on green/orange. Along y through the centre the H spans ±100 mm;
+    # along x through a leg (y = 80 mm, page left) it spans ±140 mm.
+    across = row(0.0)[int(cu - 200 * ppm):int(cu + 200 * ppm), 0].sum() / ppm
+    along = col(-80.0)[int(cv - 200 * ppm):int(cv + 200 * ppm), 0].sum() / ppm
+    assert abs(across - 200.0) <= TOL_MM and abs(along - 280.0) <= TOL_MM, (across, along)
