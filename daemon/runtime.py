@@ -153,6 +153,8 @@ class FlightDaemon(FlightDaemonApi):
         self._frame_encoding = False
         self.rates = {name: RateMeter() for name in ("navdata", "video", "vision", "control", "telemetry")}
         self.emergency_sent_at: float | None = None
+        self._last_tick_t: float | None = None
+        self.control_gap_max_s = 0.0  # longest pause between control ticks (reset by whoever watches it)
         self.command_errors = 0
 
     # ------------------------------------------------------------------ lifecycle
@@ -315,6 +317,9 @@ class FlightDaemon(FlightDaemonApi):
         while True:
             t = self._now()
             self.rates["control"].tick(t)
+            if self._last_tick_t is not None:
+                self.control_gap_max_s = max(self.control_gap_max_s, t - self._last_tick_t)
+            self._last_tick_t = t
             if self.gamepad is not None and self.gamepad.connected:
                 s = self.gamepad.sticks
                 self.core.manual_sticks(s.x, s.y, s.z, s.yaw, t)  # fed every tick: silence means "pad gone"
