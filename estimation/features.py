@@ -123,9 +123,11 @@ def disc_contour(green_mask: np.ndarray, min_area_px: float) -> np.ndarray | Non
     contours, _ = cv2.findContours(green_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return None
-    best = max(contours, key=cv2.contourArea)
-    if cv2.contourArea(best) < min_area_px:
+    big = [c for c in contours if cv2.contourArea(c) >= min_area_px]
+    if not big:
         return None
+    # Close above the pad the ring splits the green: the piece reaching out to the rim spans the widest hull.
+    best = max(big, key=lambda c: cv2.contourArea(cv2.convexHull(c)))
     return best.reshape(-1, 2)
 
 
