@@ -123,29 +123,40 @@ async def test_link_loss_and_restore_events(driver_settings):
         await events.aclose()
 
 
+async def _arrival_of_emergency_bit(peer: FakeDrone, since: float) -> float:
+    while True:
+        hits = [t for t, c in peer.commands() if t >= since and isinstance(c, at.Ref) and c.emergency]
+        if hits:
+            return min(hits)
+        await asyncio.sleep(0.0005)
+
+
 async def test_emergency_hits_the_wire_at_once_and_is_held_until_confirmed(driver_settings):
-    slow = driver_settings.model_copy(update={"keepalive_hz": 5.0})  # 200 ms ticks: latency must not depend on them
+    # 200 ms keep-alive ticks: had emergency waited for a tick, its latency would be uniform in 0–200 ms,
+    # so six samples all under 50 ms would happen by luck with probability 0.25**6 < 0.03 %
+    slow = driver_settings.model_copy(update={"keepalive_hz": 5.0})
     async with FakeDrone() as peer, Drone(slow, host="127.0.0.1", ports=peer.ports) as drone:
-        await drone.takeoff()
-        await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 2.0)
         latencies = []
-        called = time.perf_counter()
-        await drone.emergency()
-        while not any(isinstance(c, at.Ref) and c.emergency for t, c in peer.commands() if t >= called):
-            await asyncio.sleep(0.0005)
-        arrived = min(t for t, c in peer.commands() if t >= called and isinstance(c, at.Ref) and c.emergency)
-        latencies.append(arrived - called)
-        assert latencies[0] < 0.02, f"emergency reached the peer after {latencies[0] * 1000:.1f} ms"
-        nav = await drone.wait_for(lambda nav: DroneState.EMERGENCY in nav.state, 2.0)
-        assert DroneState.FLYING not in nav.state
-        await asyncio.sleep(0.5)  # after confirmation the bit is dropped: no second toggle
-        recent = [c for t, c in peer.commands() if isinstance(c, at.Ref) and t > time.perf_counter() - 0.3]
-        assert recent and not any(c.emergency for c in recent)
-        assert peer.state.emergency
-        with pytest.raises(DriverError, match="emergency"):
+        for _ in range(3):
             await drone.takeoff()
-        await drone.reset_emergency()
-        await drone.wait_for(lambda nav: DroneState.EMERGENCY not in nav.state, 2.0)
+            await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 2.0)
+            called = time.perf_counter()
+            await drone.emergency()
+            latencies.append(await _arrival_of_emergency_bit(peer, called) - called)
+            nav = await drone.wait_for(lambda nav: DroneState.EMERGENCY in nav.state, 2.0)
+            assert DroneState.FLYING not in nav.state and peer.state.emergency
+            await asyncio.sleep(0.45)  # after confirmation the bit is dropped: no second toggle
+            recent = [c for t, c in peer.commands() if isinstance(c, at.Ref) and t > time.perf_counter() - 0.25]
+            assert recent and not any(c.emergency for c in recent)
+            assert peer.state.emergency
+            with pytest.raises(DriverError, match="emergency"):
+                await drone.takeoff()
+            called = time.perf_counter()
+            await drone.reset_emergency()
+            latencies.append(await _arrival_of_emergency_bit(peer, called) - called)
+            await drone.wait_for(lambda nav: DroneState.EMERGENCY not in nav.state, 2.0)
+            await asyncio.sleep(0.25)  # let the held bit drop before the next rising edge
+        assert max(latencies) < 0.05, f"emergency bit reached the peer after {[round(x * 1000, 1) for x in latencies]} ms"
 
 
 async def test_takeoff_and_land_are_sent_immediately(driver_settings):
