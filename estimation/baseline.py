@@ -48,6 +48,7 @@ class BaselineEstimator:
         self._last_fix: VisionFix | None = None
         self._last_velocity = np.zeros(3)
         self._fix_cov = np.eye(4) * 0.01
+        self._fix_interval = 0.1  # s between fixes, smoothed: sets the filter's lag
 
     def on_navdata(self, sample: InertialSample, standstill: bool = False) -> None:
         if standstill and not self.dead_reckoning.calibrated:
@@ -65,6 +66,10 @@ class BaselineEstimator:
         filtered = self._filter.update(fix.t, fix.position, yaw)
         self.dead_reckoning.fix(fix.t, filtered.position, filtered.yaw if filtered.yaw is not None else 0.0)
         averaged = max(1, min(filtered.samples, self._s.median_window)) * self._s.mean_window
+        if self._last_fix is not None:
+            gap = fix.t - self._last_fix.t
+            if 0.0 < gap < self._s.reset_after_gap_s:
+                self._fix_interval = 0.8 * self._fix_interval + 0.2 * gap
         self._fix_cov = np.asarray(fix.covariance, dtype=float) / averaged
         if fix.yaw is None:
             self._fix_cov[3, 3] = max(self._fix_cov[3, 3], (math.pi / 2) ** 2)
@@ -79,8 +84,10 @@ class BaselineEstimator:
         position = state.position + self._last_velocity * max(t - state.t, 0.0)
         cov = np.zeros((7, 7))
         drift = (self._s.drift_std_per_s * age) ** 2
+        # The windows delay the output by about (M-1)/2 + (N-1)/2 fix intervals: at speed that is error too.
+        lag = ((self._s.median_window - 1) / 2 + (self._s.mean_window - 1) / 2) * self._fix_interval
         for i in range(3):
-            cov[i, i] = self._fix_cov[i, i] + drift
+            cov[i, i] = self._fix_cov[i, i] + drift + (lag * float(self._last_velocity[i])) ** 2
             cov[3 + i, 3 + i] = 0.1**2
         cov[6, 6] = self._fix_cov[3, 3] + (self._s.yaw_drift_std_per_s * age) ** 2
         source = EstimateSource.VISION if age <= self._s.vision_timeout_s else EstimateSource.DEAD_RECKONING
