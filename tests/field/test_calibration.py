@@ -9,6 +9,7 @@ reprojection error below 0.5 px, then write them into the configuration.
 from __future__ import annotations
 
 import json
+import math
 import shutil
 
 import cv2
@@ -178,3 +179,34 @@ def test_pure_calibration_with_collector():
         collector.offer(corners)
     result = calibrate(BOARD, collector.views, (640, 360), coverage=collector.coverage)
     assert abs(result.fx / TRUE_CAMERA.fx - 1) < 0.01 and abs(result.cy / TRUE_CAMERA.cy - 1) < 0.01
+
+
+def test_calibrated_profile_lets_the_estimator_see_through_the_lens(board_images, config_copy, capsys):
+    """The whole field workflow: calibrate, then `helideck estimate` with the new profile on pad pictures
+    taken through the same lens; the uncalibrated profile (sim intrinsics, no distortion) is far off."""
+    from drivers.simulator.render import Scene
+    from estimation.frames import body_to_pad
+
+    assert main(["--config", str(config_copy), "calibrate", *map(str, board_images), "--profile", "ardrone2-bottom"]) == 0
+    settings = load_settings(config_copy)
+    lens = TRUE_CAMERA.model_copy(update={"offset": settings.camera("ardrone2-bottom").offset})
+    scene = Scene.build(settings.pad)
+    poses = [((0.5, 0.7, 1.6), 0.3), ((-0.4, -0.9, 2.0), 1.0), ((-0.6, 0.9, 2.2), -2.0)]  # pad near the corners
+    paths = []
+    for i, (position, yaw) in enumerate(poses):
+        path = config_copy.parent / f"pad-{i}.png"
+        cv2.imwrite(str(path), scene.render(lens, np.array(position), body_to_pad(0.0, 0.0, yaw), rng=np.random.default_rng(i)))
+        paths.append(str(path))
+    capsys.readouterr()
+    errors = {}
+    for label, config in (("calibrated", config_copy), ("uncalibrated", REPO / "config.toml")):
+        assert main(["--config", str(config), "estimate", "--pipeline", "default", "--camera", "ardrone2-bottom",
+                     "--profile", "sim", "--json", *paths]) == 0
+        lines = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
+        errors[label] = [float(np.linalg.norm(np.array([l["x"], l["y"], l["z"]]) - np.array(p))) if l["detected"] else math.inf
+                         for l, (p, _) in zip(lines, poses)]
+    with capsys.disabled():
+        print(f"\nestimate through the lens: position error with the calibrated profile "
+              f"{[round(1000 * e, 1) for e in errors['calibrated']]} mm, uncalibrated {[round(1000 * e, 1) for e in errors['uncalibrated']]} mm")
+    assert max(errors["calibrated"]) < 0.01
+    assert min(errors["uncalibrated"]) > 0.05

@@ -4,7 +4,7 @@ The PNG written by `helideck pad` is laid on the deck plane as a texture at
 the scale its pHYs chunk records (as a correctly printed sheet would lie),
 cut out along the disc's edge as the sheet instructs (and as the thesis did
 with its sticker), rendered through the sim camera from known poses, and the
-vision pipeline must recover those poses: proof that print and estimator
+``helideck estimate`` must recover those poses: proof that print and estimator
 share one geometry.
 """
 
@@ -62,7 +62,7 @@ def cut_out_mask(shape, layout, px_per_mm: float) -> np.ndarray:
     return np.dstack([np.round(coverage * 255).astype(np.uint8)] * 3)
 
 
-def test_estimate_on_the_printed_png_recovers_the_pose(printed, tmp_path):
+def test_estimate_on_the_printed_png_recovers_the_pose(printed, tmp_path, capsys):
     settings = load_settings(REPO / "config.toml")
     camera = settings.camera("sim")
     data = printed.read_bytes()
@@ -76,18 +76,18 @@ def test_estimate_on_the_printed_png_recovers_the_pose(printed, tmp_path):
     premultiplied = np.round(sheet.astype(np.float32) * (coverage.astype(np.float32) / 255.0)).astype(np.uint8)
     texture = MipTexture.build(premultiplied, texel, first, column_axis=(0.0, -1.0), row_axis=(-1.0, 0.0))
     cut = MipTexture.build(coverage, texel, first, column_axis=(0.0, -1.0), row_axis=(-1.0, 0.0))
-    from estimation.pipeline import build_pipeline
-
+    paths = []
     for i, (position, yaw) in enumerate(POSES):
-        image = photograph(texture, cut, camera, position, yaw)
         path = tmp_path / f"photo-{i}.png"
-        cv2.imwrite(str(path), image)
-        pipeline = build_pipeline("default", settings.vision, settings.pad, camera, "sim")
-        result = pipeline.process(cv2.imread(str(path)))
-        assert result.estimate is not None, f"{path.name}: {result.note}"
-        est = result.estimate
-        error = np.linalg.norm(np.array([est.x, est.y, est.z]) - np.array(position))
-        print(f"pose {position} yaw {math.degrees(yaw):.0f}°: position error {1000 * error:.1f} mm (z {1000 * (est.z - position[2]):+.1f} mm), "
-              f"yaw {None if est.yaw is None else round(math.degrees(est.yaw), 2)}°")
+        cv2.imwrite(str(path), photograph(texture, cut, camera, position, yaw))
+        paths.append(path)
+    assert main(["estimate", "--pipeline", "default", "--camera", "sim", "--profile", "sim", "--json", *map(str, paths)]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
+    assert [line["image"] for line in lines] == [str(p) for p in paths]
+    for line, (position, yaw) in zip(lines, POSES):
+        assert line["detected"], line
+        error = np.linalg.norm(np.array([line["x"], line["y"], line["z"]]) - np.array(position))
+        print(f"pose {position} yaw {math.degrees(yaw):.0f}°: position error {1000 * error:.1f} mm "
+              f"(z {1000 * (line['z'] - position[2]):+.1f} mm), yaw {line['yaw_deg']}°")
         assert error < 0.003 * position[2] + 0.003  # a few mm: print and estimator share one geometry
-        assert est.yaw is not None and abs(math.remainder(est.yaw - yaw, 2 * math.pi)) < math.radians(1.0)
+        assert line["yaw_deg"] is not None and abs(math.remainder(math.radians(line["yaw_deg"]) - yaw, 2 * math.pi)) < math.radians(1.0)
