@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimation.frames import body_to_pad, rot_z
+from estimation.frames import rot_x, rot_y, rot_z
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,7 +38,10 @@ class DeckPose:
 
     def point_velocity(self, point_w: np.ndarray) -> np.ndarray:
         """Velocity in W of the deck material at a world point (rigid-body motion)."""
-        return self.velocity + np.cross(self.angular_velocity, np.asarray(point_w, dtype=float) - self.position)
+        w = self.angular_velocity
+        r = np.asarray(point_w, dtype=float) - self.position
+        # ω × r written out: np.cross costs ten times more, and this runs several times per physics tick.
+        return self.velocity + np.array([w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0]])
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,28 +66,23 @@ class ShipMotion:
     def __init__(self, spec: ShipMotionSpec) -> None:
         self.spec = spec
 
-    def _angles(self, t: float) -> tuple[float, float, float]:
-        s = self.spec
-        heave = s.heave_amplitude * math.sin(2 * math.pi * t / s.heave_period_s + s.phases[0])
-        roll = s.roll_amplitude * math.sin(2 * math.pi * t / s.roll_period_s + s.phases[1])
-        pitch = s.pitch_amplitude * math.sin(2 * math.pi * t / s.pitch_period_s + s.phases[2])
-        return heave, roll, pitch
-
-    def _pose(self, t: float) -> tuple[np.ndarray, np.ndarray, float, float]:
-        s = self.spec
-        heave, roll, pitch = self._angles(t)
-        rotation = body_to_pad(roll, pitch, s.heading)
-        along = rot_z(s.heading) @ np.array([s.surge_speed * t, 0.0, 0.0])
-        centre = along + np.array([0.0, 0.0, heave])  # on the waterline below the pad
-        position = centre + rotation @ np.array([0.0, 0.0, s.freeboard])
-        return rotation, position, roll, pitch
-
     def pose(self, t: float) -> DeckPose:
-        rotation, position, roll, pitch = self._pose(t)
-        h = 1e-4  # central differences: exact enough for sinusoids, and no second code path to keep in sync
-        r_plus, p_plus, _, _ = self._pose(t + h)
-        r_minus, p_minus, _, _ = self._pose(t - h)
-        velocity = (p_plus - p_minus) / (2 * h)
-        omega_hat = (r_plus - r_minus) / (2 * h) @ rotation.T
-        angular_velocity = np.array([omega_hat[2, 1], omega_hat[0, 2], omega_hat[1, 0]])
-        return DeckPose(t, rotation, position, velocity, angular_velocity, roll, pitch, self.spec.heading)
+        """The deck pose at time ``t``, with its exact (analytic) linear and angular velocity."""
+        s = self.spec
+        w_heave, w_roll, w_pitch = (2 * math.pi / s.heave_period_s, 2 * math.pi / s.roll_period_s, 2 * math.pi / s.pitch_period_s)
+        a_heave, a_roll, a_pitch = w_heave * t + s.phases[0], w_roll * t + s.phases[1], w_pitch * t + s.phases[2]
+        heave, roll, pitch = s.heave_amplitude * math.sin(a_heave), s.roll_amplitude * math.sin(a_roll), s.pitch_amplitude * math.sin(a_pitch)
+        heave_rate = s.heave_amplitude * w_heave * math.cos(a_heave)
+        roll_rate = s.roll_amplitude * w_roll * math.cos(a_roll)
+        pitch_rate = s.pitch_amplitude * w_pitch * math.cos(a_pitch)
+        r_z, r_y = rot_z(s.heading), rot_y(pitch)
+        rotation = r_z @ r_y @ rot_x(roll)
+        surge = np.array([math.cos(s.heading), math.sin(s.heading), 0.0]) * s.surge_speed
+        lever = rotation @ np.array([0.0, 0.0, s.freeboard])  # waterline centre → pad
+        position = surge * t + np.array([0.0, 0.0, heave]) + lever
+        # R = Rz(ψ)·Ry(θ)·Rx(φ) with ψ fixed: ω = Rz(ψ)·(θ̇·e_y + Ry(θ)·φ̇·e_x).
+        angular_velocity = r_z @ (np.array([0.0, pitch_rate, 0.0]) + r_y @ np.array([roll_rate, 0.0, 0.0]))
+        w = angular_velocity
+        swing = np.array([w[1] * lever[2] - w[2] * lever[1], w[2] * lever[0] - w[0] * lever[2], w[0] * lever[1] - w[1] * lever[0]])
+        velocity = surge + np.array([0.0, 0.0, heave_rate]) + swing
+        return DeckPose(t, rotation, position, velocity, angular_velocity, roll, pitch, s.heading)

@@ -95,6 +95,10 @@ def fast_session(settings, seed: int) -> tuple[list[bytes], bytes, int]:
         video.close()
         client.close()
         simulated = server.sim.time_s
+    last_timestamp_ms = _frames(stream)[-1][1]
+    latency = settings.sim.video.latency_ms / 1000.0
+    # Frames leave ~100 ms (simulated) after capture: the newest one received was taken that long before the end.
+    assert simulated - latency - 0.04 <= last_timestamp_ms / 1000.0 <= simulated - latency + 1e-3
     return navdata, stream, simulated / wall
 
 

@@ -158,3 +158,31 @@ def test_landed_drone_rides_the_moving_deck_and_ultrasound_sees_deck_or_sea(sett
     assert sim.truth.surface == "sea"
     assert nav.flu.altitude > over_deck + 0.5 * sim.scenario.ship.freeboard
     assert abs(sim.truth.body_position_l[1]) > deck.width / 2
+
+
+def test_ship_motion_velocities_are_the_derivatives_of_its_pose():
+    from drivers.simulator.ship import ShipMotion, ShipMotionSpec
+
+    ship = ShipMotion(ShipMotionSpec(surge_speed=2.0, heading=0.7, freeboard=4.0, heave_amplitude=0.5, roll_amplitude=0.1, pitch_amplitude=0.05))
+    for t in (0.0, 1.3, 7.9):
+        pose, before, after = ship.pose(t), ship.pose(t - 1e-5), ship.pose(t + 1e-5)
+        assert pose.velocity == pytest.approx((after.position - before.position) / 2e-5, abs=1e-6)
+        omega_hat = (after.rotation - before.rotation) / 2e-5 @ pose.rotation.T
+        assert pose.angular_velocity == pytest.approx([omega_hat[2, 1], omega_hat[0, 2], omega_hat[1, 0]], abs=1e-6)
+        assert pose.rotation.T @ pose.rotation == pytest.approx(np.eye(3))
+
+
+def test_low_battery_sets_its_bit_then_lands_and_refuses_take_off(settings):
+    from drivers.simulator.scenario import parse_scenario
+
+    scenario = parse_scenario({"name": "tired", "start": {"position": [0.0, 0.0, 1.0], "flying": True, "battery_percent": 5.5}})
+    pilot = Pilot(Simulation(settings, scenario, seed=1))
+    pilot.setup()
+    nav = pilot.fly(1.0)
+    assert DroneState.BATTERY_LOW in nav.state and nav.ctrl_state == CtrlState.HOVERING
+    pilot.fly(4.0)  # 8 %/min: below the 5 % critical level after ~3.75 s
+    assert pilot.sim.truth.ctrl_state in ("LANDING", "LANDED")
+    nav = pilot.fly(4.0)
+    assert nav.ctrl_state == CtrlState.LANDED
+    nav = pilot.fly(2.0)  # still asking to take off: refused
+    assert nav.ctrl_state == CtrlState.LANDED and DroneState.FLYING not in nav.state
