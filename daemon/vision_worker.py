@@ -49,6 +49,7 @@ class VisionWorkerSettings(BaseModel):
     annotate: bool = Field(True, description="draw the detected features for the console")
     restart_delay_s: float = Field(0.2, ge=0.0, le=10.0, description="pause before restarting a dead worker")
     start_timeout_s: float = Field(30.0, gt=0.0, description="how long a new worker may take to import and build its pipeline")
+    nice: int = Field(10, ge=0, le=19, description="CPU niceness added to the worker: a saturated pipeline must never starve control or the emergency stop")
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,10 +97,12 @@ PipelineFactory = Callable[[], Any]
 # --------------------------------------------------------------------------- child side
 
 
-def _child_main(factory: PipelineFactory, shm_name: str, doorbell: mp.connection.Connection, results: mp.connection.Connection, jpeg_quality: int, annotate: bool) -> None:
+def _child_main(factory: PipelineFactory, shm_name: str, doorbell: mp.connection.Connection, results: mp.connection.Connection, jpeg_quality: int, annotate: bool, nice: int) -> None:
     import cv2
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when we stop
+    if nice:
+        os.nice(nice)
     shm = shared_memory.SharedMemory(name=shm_name)
     try:
         pipeline = factory()
@@ -241,7 +244,7 @@ class VisionWorker:
         os.set_blocking(doorbell_w.fileno(), False)
         process = self._context.Process(
             target=_child_main,
-            args=(self._factory, self._shm.name, doorbell_r, results_w, self._settings.jpeg_quality, self._settings.annotate),
+            args=(self._factory, self._shm.name, doorbell_r, results_w, self._settings.jpeg_quality, self._settings.annotate, self._settings.nice),
             name="helideck-vision",
             daemon=True,
         )

@@ -72,12 +72,16 @@ async def measure(settings, config_path, samples: int, pipeline: str, paths: lis
                 async def cycle(trigger) -> float | None:  # noqa: ANN001
                     drone = daemon.drone
                     if drone.latest is not None and DroneState.EMERGENCY in drone.latest.state:
+                        # REF's emergency bit toggles on a rising edge: let a few bit-clear REFs go out first.
+                        await asyncio.sleep(0.1)
                         await drone.reset_emergency()
                         await drone.wait_for(lambda n: DroneState.EMERGENCY not in n.state, 3.0)
                     await asyncio.sleep(0.15)  # let any reset datagram drain past the tap
                     probe.emergency_times()
                     t0 = time.monotonic()
-                    await trigger()
+                    started = await trigger()
+                    if started is not None:
+                        t0 = started  # the trigger ran in another process and timed itself
                     arrived = await asyncio.to_thread(probe.first_emergency_after, t0, 1.0)
                     await drone.wait_for(lambda n: DroneState.EMERGENCY in n.state, 3.0)
                     return None if arrived is None else arrived - t0
@@ -109,7 +113,28 @@ async def measure(settings, config_path, samples: int, pipeline: str, paths: lis
     return results
 
 
+def _rest_client_main(port: int, requests, replies) -> None:  # noqa: ANN001 - multiprocessing connections
+    """A console stand-in in its own process: POST /api/emergency on request, reply with the send time."""
+    import http.client
+
+    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
+    try:
+        while requests.recv() is not None:
+            sent_at = time.monotonic()
+            connection.request("POST", "/api/emergency", body=b"", headers={"Content-Length": "0"})
+            response = connection.getresponse()
+            response.read()
+            replies.send((sent_at, response.status))
+    except (EOFError, OSError, KeyboardInterrupt):
+        return
+    finally:
+        connection.close()
+
+
 async def _rest_path(daemon, settings, collect) -> None:  # noqa: ANN001
+    """The REST call comes from another process, as from a browser: the daemon's loop does only the server side."""
+    import multiprocessing as mp
+
     import httpx
 
     from web.app import create_app
@@ -120,21 +145,33 @@ async def _rest_path(daemon, settings, collect) -> None:  # noqa: ANN001
     sock = bind_socket("127.0.0.1", 0)
     port = sock.getsockname()[1]
     server = asyncio.create_task(serve(app, "127.0.0.1", 0, sock=sock))
+    context = mp.get_context("spawn")
+    requests_r, requests_w = context.Pipe(duplex=False)
+    replies_r, replies_w = context.Pipe(duplex=False)
+    client = context.Process(target=_rest_client_main, args=(port, requests_r, replies_w), daemon=True)
     try:
-        async with httpx.AsyncClient(base_url=f"http://127.0.0.1:{port}") as client:
-            for _ in range(50):  # wait until uvicorn answers
+        async with httpx.AsyncClient(base_url=f"http://127.0.0.1:{port}") as probe_client:
+            for _ in range(100):  # wait until uvicorn answers
                 try:
-                    await client.get("/api/state")
+                    await probe_client.get("/api/state")
                     break
                 except httpx.TransportError:
                     await asyncio.sleep(0.05)
+        client.start()
 
-            async def trigger() -> None:
-                response = await client.post("/api/emergency")
-                response.raise_for_status()
+        async def trigger() -> float:
+            requests_w.send(True)
+            sent_at, status = await asyncio.to_thread(replies_r.recv)
+            if status != 200:
+                raise RuntimeError(f"POST /api/emergency answered {status}")
+            return sent_at
 
-            await collect("rest", trigger)
+        await collect("rest", trigger)
     finally:
+        requests_w.send(None)
+        client.join(2.0)
+        if client.is_alive():
+            client.kill()
         server.cancel()
         try:
             await server

@@ -12,6 +12,7 @@ BENCHMARKS: dict[str, str] = {
     "driver": "driver",
     "sim": "sim",
     "flight": "flight",
+    "estop": "estop",
 }
 
 
