@@ -161,7 +161,10 @@ class Gamepad:
             return None
         return self._pads[self._active].get_name()
 
-    def _start(self) -> None:
+    def start(self) -> None:
+        """Initialise SDL's joystick subsystem now (pads plugged in before this are reported as added)."""
+        if self._pygame is not None:
+            return
         # No window is ever opened; SDL only needs a video driver for its event queue.
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
         # Without this SDL drops joystick events while another window has focus.
@@ -175,7 +178,7 @@ class Gamepad:
 
     async def events(self) -> AsyncIterator[GamepadEvent]:
         """Poll pygame until cancelled, yielding what the pilot did."""
-        self._start()
+        self.start()
         pygame = self._pygame
         loop = asyncio.get_running_loop()
         period = 1.0 / self._settings.poll_hz
@@ -189,6 +192,7 @@ class Gamepad:
         finally:
             self._pads.clear()
             self._active = None
+            self._pygame = None
             pygame.joystick.quit()
 
     def _handle(self, event, now: float) -> list[GamepadEvent]:  # noqa: ANN001 - pygame.event.Event

@@ -190,6 +190,7 @@ class FlightDaemon(FlightDaemonApi):
         spawn(self._telemetry_loop(), "telemetry")
         if self._use_gamepad:
             self.gamepad = Gamepad(self.settings.gamepad)
+            self.gamepad.start()
             spawn(self._gamepad_loop(), "gamepad")
         if self.target.truth_port:
             spawn(self._truth_loop(self.target.truth_port), "truth")
