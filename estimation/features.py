@@ -151,6 +151,32 @@ def green_hull(green_mask: np.ndarray, min_area_px: float, share: float = 0.05) 
     return hull_mask(points, green_mask.shape)
 
 
+def interior_mask(contour: np.ndarray, shape: tuple[int, int], margin_px: int = 2) -> np.ndarray:
+    """Which contour points are a real disc edge, not the image border cutting the disc."""
+    h, w = shape
+    c = contour
+    return (c[:, 0] >= margin_px) & (c[:, 0] < w - margin_px) & (c[:, 1] >= margin_px) & (c[:, 1] < h - margin_px)
+
+
+def contour_normals(contour: np.ndarray, mask: np.ndarray, reach: int = 3) -> np.ndarray:
+    """Outward unit normals along an ordered contour, from the local tangent (±``reach`` points).
+
+    Local, so a short arc of the rim gets good normals where a global ellipse fit would not;
+    the outward side is the one where ``mask`` is empty.
+    """
+    c = contour.astype(np.float64)
+    tangent = np.roll(c, -reach, axis=0) - np.roll(c, reach, axis=0)
+    normal = np.column_stack((tangent[:, 1], -tangent[:, 0]))
+    normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-12)[:, None]
+    h, w = mask.shape
+    probe = np.rint(c + 2.5 * normal).astype(int)
+    inside = mask[np.clip(probe[:, 1], 0, h - 1), np.clip(probe[:, 0], 0, w - 1)] > 0
+    # One orientation for the whole contour (majority vote), robust to single noisy points.
+    if inside.mean() > 0.5:
+        normal = -normal
+    return normal
+
+
 def interior_edge_points(contour: np.ndarray, shape: tuple[int, int], margin_px: int = 2) -> np.ndarray:
     """Contour points that are a real disc edge, not the image border cutting the disc."""
     h, w = shape
@@ -161,10 +187,11 @@ def interior_edge_points(contour: np.ndarray, shape: tuple[int, int], margin_px:
 
 @dataclass(frozen=True)
 class EdgeProfile:
-    """Sub-pixel edge points and their contrast (inside minus outside level of the scalar image)."""
+    """Sub-pixel edge points, their contrast (inside minus outside level) and which inputs they came from."""
 
     points: np.ndarray
     contrast: np.ndarray
+    kept: np.ndarray | None = None
 
 
 def refine_edge_points(
@@ -174,6 +201,7 @@ def refine_edge_points(
     half_length_px: float,
     step_px: float = 0.5,
     min_contrast: float = 10.0,
+    kept: bool = False,
 ) -> EdgeProfile:
     """Move each edge point along its outward normal to where the scalar crosses half-way.
 
@@ -184,7 +212,7 @@ def refine_edge_points(
     with several crossings are dropped.
     """
     if len(points) == 0:
-        return EdgeProfile(np.zeros((0, 2)), np.zeros(0))
+        return EdgeProfile(np.zeros((0, 2)), np.zeros(0), np.zeros(0, int) if kept else None)
     offsets = np.arange(-half_length_px, half_length_px + 1e-9, step_px)
     xs = (points[:, 0:1] + normals[:, 0:1] * offsets[None, :]).astype(np.float32)
     ys = (points[:, 1:2] + normals[:, 1:2] * offsets[None, :]).astype(np.float32)
@@ -206,7 +234,7 @@ def refine_edge_points(
     offset = offsets[idx] + np.clip(frac, 0.0, 1.0) * step_px
     good = (n_changes == 1) & (contrast > min_contrast) & np.isfinite(offset)
     refined = points + normals * offset[:, None]
-    return EdgeProfile(refined[good], contrast[good])
+    return EdgeProfile(refined[good], contrast[good], np.flatnonzero(good) if kept else None)
 
 
 def ellipse_normals(ellipse: Ellipse, points: np.ndarray) -> np.ndarray:

@@ -27,7 +27,9 @@ from estimation.features import (
     h_polygon,
     hull_mask,
     inner_corners,
+    contour_normals,
     interior_edge_points,
+    interior_mask,
     local_intensity,
     refine_edge_points,
     thesis_corners,
@@ -250,27 +252,31 @@ class DefaultPipeline:
 
         def hypotheses():
             if disc_hyp is not None:
-                yield disc_hyp
+                yield disc_hyp, "disc"
             polygon = h_polygon(white, gray, 12.0, 0.015, 0) if white.any() else None
             hint = yaw_meas.yaw if yaw_meas is not None else (self._last.yaw if self._last is not None and self._last.yaw is not None else None)
             if polygon is not None and 4 <= len(polygon.inner) <= 6:
                 # approxPolyDP may add a vertex beside a corner: try every four of the concave vertices.
                 for quad in itertools.combinations(range(len(polygon.inner)), 4):
-                    yield from _hypotheses_from_inner_corners(polygon.inner[list(quad)], self.pad, self.camera, roll, pitch, hint)
+                    for hyp in _hypotheses_from_inner_corners(polygon.inner[list(quad)], self.pad, self.camera, roll, pitch, hint):
+                        yield hyp, "polygon"
             if self._last_similarity is not None and self._last is not None and timestamp - self._last.timestamp < 0.5:
-                yield self._last_similarity
+                yield self._last_similarity, "tracking"
 
         best_points, best_hyp = None, None
         best_score = -1.0
         disc_vetoed = False
-        for hyp in hypotheses():
+        for hyp, source in hypotheses():
             matched = self._refine_points(gray, hyp, roll, pitch)
             if matched is None or (len(matched[0]) < 3 and hyp is not disc_hyp):
                 continue
+            if source == "tracking" and not _consistent(matched, sigma_limit=1.0 / self.focal):
+                continue  # last frame's pose no longer explains this frame's corners
             agrees = circle_sim is None or _agrees(hyp, circle_sim, disc.radius_px, self.pad.disc_radius)
             if not agrees:
-                # Consensus across methods: four or more corners that agree with each other outvote a rim fit.
-                if len(matched[0]) >= 4 and len(matched[0]) > best_score:
+                # Consensus across methods: four or more corners found in this frame's H outline, agreeing
+                # with each other, outvote a rim fit (tracking alone never does).
+                if source == "polygon" and len(matched[0]) >= 4 and _consistent(matched, 1.0 / self.focal) and len(matched[0]) > best_score:
                     disc_vetoed = True
                     best_score, best_points, best_hyp = float(len(matched[0])), matched, hyp
                 continue
@@ -349,11 +355,14 @@ class DefaultPipeline:
         if contour is None:
             return None
         h, w = green.shape
-        candidates = interior_edge_points(contour, (h, w))
+        normals_all = contour_normals(contour, green)
+        keep = interior_mask(contour, (h, w))
+        candidates, normals = contour[keep].astype(np.float64), normals_all[keep]
         if len(candidates) < 12:
             return None
         if len(candidates) > prm.edge_points_max:
-            candidates = candidates[np.linspace(0, len(candidates) - 1, prm.edge_points_max).astype(int)]
+            pick = np.linspace(0, len(candidates) - 1, prm.edge_points_max).astype(int)
+            candidates, normals = candidates[pick], normals[pick]
         try:
             ellipse = fit_ellipse(candidates)
         except EllipseFitError:
@@ -365,15 +374,15 @@ class DefaultPipeline:
         x0, y0, x1, y1 = max(0, x - m), max(0, y - m), min(w, x + bw + m), min(h, y + bh + m)
         scalar = greenness(image_bgr[y0:y1, x0:x1])
         # Contour pixels are the disc's outermost pixels; the edge is about half a pixel further out.
-        normals = ellipse_normals(ellipse, candidates)
         start = candidates + 0.5 * normals - (x0, y0)
-        refined = refine_edge_points(scalar, start, normals, prm.edge_search_px)
-        if len(refined.points) < 12:
+        refined = refine_edge_points(scalar, start, normals, prm.edge_search_px, kept=True)
+        if refined.points.shape[0] < 12:
             return None
         edge_px = refined.points + (x0, y0)
+        normals = normals[refined.kept]
         # The disc's rim borders deck or sea; a green edge against the orange ring or the white H is
         # an inner edge (close above the pad) and must not be fitted as the rim.
-        outside = _sample_bgr(image_bgr, edge_px + 2.0 * ellipse_normals(ellipse, edge_px))
+        outside = _sample_bgr(image_bgr, edge_px + 2.0 * normals)
         rim = ((outside[:, 2] - outside[:, 0]) < 60) & (outside.min(axis=1) < 170)
         edge_px = edge_px[rim]
         edge_w = to_level_plane(edge_px, self.camera, roll, pitch)
@@ -383,8 +392,11 @@ class DefaultPipeline:
             return None
         try:
             params, res = fit_circle(edge_w, self.pad.disc_radius)
-            for _ in range(2):
-                inl = np.abs(res) * self.focal < prm.edge_outlier_px
+            for k in range(3):
+                limit = prm.edge_outlier_px / self.focal
+                if k == 0:  # first pass: robust scale, so a few stray points cannot set the threshold
+                    limit = max(limit, 3.0 * 1.4826 * float(np.median(np.abs(res - np.median(res)))))
+                inl = np.abs(res) < limit
                 if inl.sum() < 12:
                     return None
                 edge_px, edge_w = edge_px[inl], edge_w[inl]
@@ -541,6 +553,19 @@ def _evidence(image_bgr: np.ndarray, roi: tuple[slice, slice]) -> tuple[np.ndarr
     orange[roi] = cv2.subtract(r, b)
     white[roi] = cv2.min(cv2.min(b, g), r)
     return orange, white
+
+
+def _consistent(matched: tuple[np.ndarray, np.ndarray], sigma_limit: float) -> bool:
+    """The matched corners fit one similarity to within ``sigma_limit`` (level-plane units, RMS)."""
+    model, w = matched
+    if len(model) < 2:
+        return False
+    try:
+        sim = solve_similarity(model, w, 1.0, np.zeros((0, 2)), 1.0, 1.0)
+    except PoseSolveError:
+        return False
+    rms = float(np.sqrt(np.mean(np.sum((sim.apply(model) - w) ** 2, axis=1))))
+    return rms < sigma_limit
 
 
 def _agrees(hyp: Similarity, circle: Similarity, radius_px: float, disc_radius: float) -> bool:

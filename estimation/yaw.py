@@ -145,8 +145,6 @@ def correlate_yaw(
         return None
     h, wd = orange_image.shape[:2]
     inside = (pix[:, 0] >= 0) & (pix[:, 0] <= wd - 1) & (pix[:, 1] >= 0) & (pix[:, 1] <= h - 1)
-    if inside.mean() < min_in_view:
-        return None  # too little of the pattern in view to trust a match
     mx = pix[:, 0].reshape(px.shape).astype(np.float32)
     my = pix[:, 1].reshape(px.shape).astype(np.float32)
     obs_o = cv2.remap(orange_image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
@@ -157,6 +155,8 @@ def correlate_yaw(
     total = 0.0
     for obs, tmpl, rows in ((obs_o, t_o, grid.arrow_rows), (obs_w, t_w, ~grid.arrow_rows)):
         vis = visible[rows]
+        if vis.mean() < min_in_view:
+            continue  # too little of this zone (H or arrow annulus) in view to trust a match
         count = np.maximum(vis.sum(axis=1, keepdims=True), 1.0)
         # Zero-mean over the visible samples of each radius; unseen samples contribute nothing.
         o = (obs[rows] - (obs[rows] * vis).sum(axis=1, keepdims=True) / count) * vis
