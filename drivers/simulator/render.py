@@ -383,6 +383,7 @@ class Scene:
     sea_mip: MipTexture
     pad_half_extent: float
     _noise_cache: dict[tuple[int, int, float, int], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    _backgrounds: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
 
     @staticmethod
     def build(
@@ -454,18 +455,18 @@ class Scene:
             render_textured_plane(image, mip.levels[level], mip.texel_to_plane(level), deck_plane, camera, r_lc, centre)
         for occluder in occluders:
             self._draw_occluder(image, camera, r_lc, centre, occluder)
-        return self._apply_effects(image, camera, r_lc, lighting, effects, rng)
+        return self.apply_effects(image, camera, r_lc, lighting, effects, rng)
 
     # -- pieces
 
     def _background(self, camera: CameraModel) -> np.ndarray:
         """A fresh image filled with the sea colour (for rays that miss every plane)."""
-        key = (camera.height, camera.width, -1.0, -1)
-        template = self._noise_cache.get(key)
+        key = (camera.height, camera.width)
+        template = self._backgrounds.get(key)
         if template is None:
-            template = (np.full((camera.height, camera.width, 3), self.sea.colour_bgr, np.uint8), np.empty(0))
-            self._noise_cache[key] = template
-        return template[0].copy()
+            template = np.full((camera.height, camera.width, 3), self.sea.colour_bgr, np.uint8)
+            self._backgrounds[key] = template
+        return template.copy()
 
     def _draw_sea(self, image: np.ndarray, camera: CameraModel, r_lc: np.ndarray, centre: np.ndarray, plane: PlanePose, time_s: float) -> None:
         # The visible sea must lie in front of the camera; a steep tilt could show the sky, which we do not model.
@@ -488,9 +489,10 @@ class Scene:
         projected, _ = cv2.projectPoints(in_camera, np.zeros(3), np.zeros(3), camera.matrix, camera.dist_coeffs)
         cv2.fillPoly(image, [np.round(projected.reshape(-1, 2) * 16).astype(np.int32)], occluder.colour_bgr, cv2.LINE_AA, 4)
 
-    def _apply_effects(
+    def apply_effects(
         self, image: np.ndarray, camera: CameraModel, r_lc: np.ndarray, lighting: Lighting, effects: CameraEffects, rng: np.random.Generator | None
     ) -> np.ndarray:
+        """Exposure, glare, motion blur and sensor noise on a rendered image (``r_lc`` places the sun's glint)."""
         gain = lighting.brightness
         if abs(gain - 1.0) > 1e-6:
             image = cv2.convertScaleAbs(image, alpha=gain)

@@ -545,7 +545,7 @@ class Simulation:
             right = y0 + slope * (cam.width - x0)
             polygon = np.array([[0, left], [cam.width, right], [cam.width, cam.height * 4], [0, cam.height * 4]])
             cv2.fillPoly(image, [np.round(polygon * 16).astype(np.int32)], self.sea_spec.colour_bgr, cv2.LINE_AA, 4)
-        return self.scene._apply_effects(image, cam, np.eye(3), request.lighting, request.effects, rng)
+        return self.scene.apply_effects(image, cam, np.eye(3), request.lighting, request.effects, rng)
 
     # ------------------------------------------------------------------ truth
 

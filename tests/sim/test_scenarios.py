@@ -77,3 +77,13 @@ def test_scripted_events_drop_video_and_navdata_and_occlude_the_pad(settings):
     hsv_clear = np.count_nonzero((clear[..., 1] > 90) & (clear[..., 0] < 20))  # green pad pixels (B low, G high)
     hsv_cover = np.count_nonzero((covered[..., 1] > 90) & (covered[..., 0] < 20))
     assert hsv_cover < 0.7 * hsv_clear
+
+
+def test_front_camera_until_the_bottom_one_is_chosen(settings):
+    sim = Simulation(settings, "thesis-landing", seed=1)
+    front = sim.render_frame()
+    sky, sea = front[:40].mean(axis=(0, 1)), front[-40:].mean(axis=(0, 1))
+    assert sky[0] > 180 and sea[0] < 140  # bright sky above a darker sea: the horizon, as the front camera sees it
+    sim.apply_datagram(b'AT*CONFIG=1,"video:video_channel","1"\r')
+    bottom = sim.render_frame()
+    assert bottom.shape == front.shape and not np.array_equal(bottom[:40], front[:40])
