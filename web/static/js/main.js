@@ -116,14 +116,22 @@ const telemetry = new Telemetry(
   (status) => setChip("ws-status", status, status === "live" ? "ok" : status === "lost" ? "bad" : "warn"),
 );
 
-function frame() {
+// The HUD follows every message; tables, plots and the map are read by eye, 10 Hz is plenty,
+// and redrawing them less leaves the CPU to the daemon when both share a laptop.
+const SLOW_PERIOD_MS = 100;
+let lastSlow = 0;
+
+function frame(now) {
   if (dirty && latest) {
     dirty = false;
     try {
-      render(latest);
       hud.draw(latest);
-      plots.draw();
-      map.draw();
+      if (now - lastSlow >= SLOW_PERIOD_MS) {
+        lastSlow = now;
+        render(latest);
+        plots.draw();
+        map.draw();
+      }
     } catch (error) {
       console.error("render:", error);
     }
