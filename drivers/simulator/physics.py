@@ -164,8 +164,11 @@ class FlightModel:
 
     # -- the step
 
-    def step(self, state: DroneState, pilot: PilotInput, takeoff: bool, limits: Limits, wind_w: np.ndarray, deck: DeckPose, dt: float) -> None:
-        """One step of ``dt`` seconds. ``takeoff`` is the REF take-off bit (level, as the drone reads it)."""
+    def step(self, state: DroneState, pilot: PilotInput, takeoff: bool, limits: Limits, wind_w: np.ndarray, deck: DeckPose, dt: float) -> Surface:
+        """One step of ``dt`` seconds; returns what is below the drone afterwards (the sensors need it too).
+
+        ``takeoff`` is the REF take-off bit (a level, as the drone reads it).
+        """
         k = self.k
         if state.motors_on:
             state.battery_percent = max(0.0, state.battery_percent - k.battery_drain_per_min * dt / 60.0)
@@ -178,7 +181,7 @@ class FlightModel:
                 state.motors_on = True
                 state.hold_surface = None
                 state.altitude_ref = None
-            return
+            return self.surface_below(state.position, deck)
         surface = self.surface_below(state.position, deck)
         if state.emergency:
             self._fall(state, wind_w, dt)
@@ -188,7 +191,7 @@ class FlightModel:
             if state.battery_percent <= k.battery_critical_percent and state.ctrl != CtrlState.LANDING:
                 state.ctrl = CtrlState.LANDING
             self._autopilot(state, pilot, limits, wind_w, surface, dt)
-        self._contact(state, deck, dt)
+        return self._contact(state, deck)
 
     # -- pieces
 
@@ -289,11 +292,11 @@ class FlightModel:
         state.velocity = state.velocity + acceleration * dt
         state.position = state.position + state.velocity * dt
 
-    def _contact(self, state: DroneState, deck: DeckPose, dt: float) -> None:
+    def _contact(self, state: DroneState, deck: DeckPose) -> Surface:
         k = self.k
         surface = self.surface_below(state.position, deck)
         if surface.height > k.rest_height:
-            return
+            return surface
         if surface.kind == "sea":
             # Ditched: the motors cut out and it floats where it fell.
             state.position = np.array([state.position[0], state.position[1], k.rest_height])
@@ -303,7 +306,7 @@ class FlightModel:
             state.emergency = True
             state.ctrl = CtrlState.DEFAULT
             self._follow_attachment(state, deck)
-            return
+            return self.surface_below(state.position, deck)
         relative = state.velocity - surface.velocity
         if state.emergency or state.ctrl == CtrlState.LANDING or relative[2] < -1.0:
             p_l = deck.to_pad(state.position)
@@ -315,8 +318,9 @@ class FlightModel:
             state.motors_on = False
             state.ctrl = CtrlState.DEFAULT if state.emergency else CtrlState.LANDED
             self._follow_attachment(state, deck)
-            return
+            return self.surface_below(state.position, deck)
         # Pressed onto the deck while flying: stand on it but keep the motors running.
         state.position = state.position + np.array([0.0, 0.0, k.rest_height - surface.height])
         if relative[2] < 0:
             state.velocity = state.velocity - np.array([0.0, 0.0, relative[2]])
+        return self.surface_below(state.position, deck)

@@ -361,10 +361,9 @@ class Simulation:
         self.wind = self._wind()
         t_next = (self.ticks + 1) * self.dt
         deck_next = self.ship.pose(t_next)
-        self.flight.step(self.state, self.link.pilot, self.link.takeoff, self.limits, self.wind, deck_next, self.dt)
+        surface = self.flight.step(self.state, self.link.pilot, self.link.takeoff, self.limits, self.wind, deck_next, self.dt)
         self.ticks += 1
         self.deck = deck_next
-        surface = self.flight.surface_below(self.state.position, self.deck)
         self.readings = self.sensors.step(self.state, surface, float(self.deck.position[2]), self.dt)
         t = self.time_s + 1e-9
         navdata = frame = truth = False
