@@ -30,6 +30,7 @@ from estimation.features import (
     contour_normals,
     interior_edge_points,
     interior_mask,
+    is_corner,
     local_intensity,
     refine_edge_points,
     thesis_corners,
@@ -338,7 +339,7 @@ class DefaultPipeline:
         """Keep the correlation's yaw when the arrow decided it; otherwise let tracking pick between the H's twins."""
         if meas is None or meas.peak < 0.3:
             return None  # no clear pattern: not our pad
-        if meas.margin > 0.02:
+        if meas.margin > 0.1:
             return meas
         last = self._last
         if last is None or last.yaw is None or timestamp - last.timestamp > 1.0:
@@ -479,7 +480,7 @@ class DefaultPipeline:
         start = predicted[ok].astype(np.float32).reshape(-1, 1, 2)
         refined = cv2.cornerSubPix(gray, start.copy(), (window, window), (-1, -1), criteria).reshape(-1, 2).astype(np.float64)
         moved = np.hypot(*(refined - predicted[ok]).T)
-        agree = moved < prm.corner_outlier_px
+        agree = (moved < prm.corner_outlier_px) & is_corner(gray, refined, window + 1)
         if agree.sum() < 1:
             return None
         model = self._model_points[ok][agree]
