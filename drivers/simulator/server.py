@@ -44,6 +44,7 @@ from drivers.simulator.video import PaveEncoder
 log = logging.getLogger(__name__)
 
 _SLOW_CLIENT_BYTES = 512 * 1024  # a TCP client this far behind skips video frames until the next IDR
+_MAX_NAVDATA_CLIENTS = 4
 
 
 @dataclass(frozen=True, slots=True)
@@ -243,6 +244,8 @@ class SimServer:
     def _on_navdata_hello(self, addr: tuple) -> None:
         if addr not in self.navdata_clients:
             self.navdata_clients.append(addr)
+            # The drone serves one client; we keep the few latest so a reconnecting driver is never starved.
+            del self.navdata_clients[:-_MAX_NAVDATA_CLIENTS]
         # The drone answers at once; repeating the current packet keeps fast mode's numbering independent of it.
         if self._navdata_transport is not None and not self.sim.navdata_lost:
             self._navdata_transport.sendto(self._last_navdata or self.sim.navdata_packet(), addr)

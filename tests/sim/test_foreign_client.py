@@ -95,3 +95,26 @@ def test_foreign_client_handshakes_takes_off_climbs_and_sees_the_pad(sim_server,
         assert packet.state & BIT_EMERGENCY and not packet.state & BIT_FLYING
     finally:
         client.close()
+
+
+def test_garbage_on_every_port_is_survived(sim_server):
+    server, ports = sim_server
+    junk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        for datagram in (b"\xff" * 2000, b"AT*PCMD=1,1,nan\r", b"AT*REF=\r", "AT*CONFIG=3,\"é\",\"x\"\r".encode(), b""):
+            junk.sendto(datagram, ("127.0.0.1", ports.at))
+        for _ in range(10):  # many navdata "clients": only the latest few are served
+            other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            other.sendto(b"\x01\x00\x00\x00", ("127.0.0.1", ports.navdata))
+            other.close()
+        for port in (ports.video, ports.control, ports.truth):
+            with socket.create_connection(("127.0.0.1", port)) as tcp:
+                tcp.sendall(b"\x00garbage\r\n" * 1000)
+        time.sleep(0.3)
+        client = ForeignClient("127.0.0.1", ports.at, ports.navdata)
+        packet = client.handshake()  # still answering
+        assert packet.sequence > 0 and len(server.navdata_clients) <= 4
+        assert server.sim.stats.malformed >= 4
+        client.close()
+    finally:
+        junk.close()
