@@ -47,8 +47,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _pictures(args: argparse.Namespace) -> Iterable[Picture]:
-    if args.drone:
-        return _drain(drone_pictures(args.drone, args.config, args.seconds))
     if args.video:
         return video_file(args.video, max(1, args.every))
     if not args.images:
@@ -56,11 +54,23 @@ def _pictures(args: argparse.Namespace) -> Iterable[Picture]:
     return image_files(args.images)
 
 
-def _drain(pictures) -> list[Picture]:
-    async def collect() -> list[Picture]:
-        return [p async for p in pictures]
+def _for_each_picture(args: argparse.Namespace, handle) -> None:
+    """Call ``handle(picture) -> stop?`` on each picture as it arrives (a live stream is never buffered whole)."""
+    if args.drone:
+        async def consume() -> None:
+            pictures = drone_pictures(args.drone, args.config, args.seconds, max(1, args.every))
+            try:
+                async for picture in pictures:
+                    if handle(picture):
+                        return
+            finally:
+                await pictures.aclose()
 
-    return asyncio.run(collect())
+        asyncio.run(consume())
+        return
+    for picture in _pictures(args):
+        if handle(picture):
+            return
 
 
 def run(args: argparse.Namespace) -> int:
@@ -78,15 +88,17 @@ def run(args: argparse.Namespace) -> int:
     base = settings.camera(base_name)
 
     log = sys.stderr
-    collector: ViewCollector | None = None
-    seen = found = 0
     # Views of a still image set are all deliberate; only a video repeats itself.
     min_motion = 0.03 if (args.video or args.drone) else 0.002
-    for picture in _pictures(args):
-        seen += 1
+    progress = {"seen": 0, "found": 0}
+    holder: dict[str, ViewCollector] = {}
+
+    def handle(picture: Picture) -> bool:
+        progress["seen"] += 1
         height, width = picture.image.shape[:2]
+        collector = holder.get("c")
         if collector is None:
-            collector = ViewCollector(board, width, height, max_views=args.max_views, min_motion=min_motion)
+            collector = holder["c"] = ViewCollector(board, width, height, max_views=args.max_views, min_motion=min_motion)
         elif (width, height) != (collector.width, collector.height):
             raise CommandError(
                 f"{picture.label}: {width}×{height} differs from the first picture's {collector.width}×{collector.height}; "
@@ -95,14 +107,19 @@ def run(args: argparse.Namespace) -> int:
         if corners is None:
             status = "no board"
         else:
-            found += 1
+            progress["found"] += 1
             status = "kept" if collector.offer(corners) else "near-duplicate, skipped"
         if not (args.video or args.drone) or corners is not None:
-            print(f"[{seen}] {picture.label}: {status}; views {len(collector.views)}/{args.min_views}+ — "
+            print(f"[{progress['seen']}] {picture.label}: {status}; views {len(collector.views)}/{args.min_views}+ — "
                   f"{collector.coverage.report()}", file=log)
         if len(collector.views) >= args.max_views:
             print(f"kept {args.max_views} views; stopping", file=log)
-            break
+            return True
+        return False
+
+    _for_each_picture(args, handle)
+    collector = holder.get("c")
+    seen, found = progress["seen"], progress["found"]
     if collector is None:
         raise CommandError("no pictures to calibrate from")
     try:

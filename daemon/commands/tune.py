@@ -60,8 +60,9 @@ def _pictures(args: argparse.Namespace) -> list[Picture]:
             raise CommandError("give either IMAGE files or --drone HOST, not both")
 
         async def collect() -> list[Picture]:
-            frames = [p async for p in drone_pictures(args.drone, args.config, args.seconds)]
-            return frames[:: max(1, len(frames) // 10)]  # about ten spread over the interval
+            # About ten pictures spread over the interval: enough variety, little memory.
+            interval = max(0.05, args.seconds / 10.0)
+            return [p async for p in drone_pictures(args.drone, args.config, args.seconds, min_interval_s=interval)]
 
         return asyncio.run(collect())
     if not args.images:

@@ -9,6 +9,8 @@ stream comes from the driver's ``Drone.video()``.
 from __future__ import annotations
 
 import asyncio
+import math
+import sys
 from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -94,8 +96,15 @@ def _container_file(path: Path, every: int) -> Iterator[Picture]:
         raise CommandError(f"--video {path}: no frames decoded")
 
 
-async def drone_pictures(host: str, config: str | None, limit_s: float) -> AsyncIterator[Picture]:
-    """Frames of the bottom camera, live, for ``limit_s`` seconds (the driver selects the bottom camera)."""
+async def drone_pictures(host: str, config: str | None, limit_s: float, every: int = 1,
+                         first_frame_timeout_s: float = 10.0, min_interval_s: float = 0.0) -> AsyncIterator[Picture]:
+    """Frames of the bottom camera, live, for ``limit_s`` seconds (every ``every``-th one, and no two
+    closer than ``min_interval_s``: the stream's rate depends on the link).
+
+    The driver selects the bottom camera (``[driver] video_channel``) and
+    decodes the PaVE/H.264 stream; a drone that sends no picture within
+    ``first_frame_timeout_s`` is an error, not a hang.
+    """
     try:
         from drivers.ardrone2.drone import Drone
     except ImportError as error:
@@ -103,12 +112,41 @@ async def drone_pictures(host: str, config: str | None, limit_s: float) -> Async
     from daemon.settings import load_settings
 
     settings = load_settings(config)
-    driver_settings = settings.driver.model_copy(update={"host": host}) if hasattr(settings, "driver") else None
-    drone = Drone(driver_settings) if driver_settings is not None else Drone(host)
     loop = asyncio.get_running_loop()
-    deadline = loop.time() + limit_s
-    async with drone:
-        async for frame in drone.video():
-            yield Picture(f"drone#{frame.frame_number}", frame.image)
-            if loop.time() >= deadline:
+    count = 0
+    last_kept = -math.inf
+    async with Drone(settings.driver, host=host) as drone:  # ports and camera channel from [driver]
+        await _hold_if_flying(drone, host)
+        frames = drone.video().__aiter__()
+        deadline = math.inf  # the interval starts with the first picture, however long the stream takes to open
+        while (remaining := deadline - loop.time()) > 0:
+            try:
+                frame = await asyncio.wait_for(anext(frames), first_frame_timeout_s if count == 0 else remaining)
+            except TimeoutError:
+                if count == 0:
+                    raise CommandError(f"--drone {host}: no video picture within {first_frame_timeout_s:.0f} s; is the "
+                                       "drone's video stream (TCP port [driver.ports] video) reachable?") from None
                 return
+            except StopAsyncIteration:
+                return
+            if count == 0:
+                deadline = loop.time() + limit_s
+            if count % every == 0 and loop.time() - last_kept >= min_interval_s:
+                last_kept = loop.time()
+                yield Picture(f"drone#{frame.frame_number}", frame.image)
+            count += 1
+
+
+async def _hold_if_flying(drone, host: str) -> None:
+    """A field tool only watches: joining a drone in the air must not land it.
+
+    The driver's keep-alive sends REF without the take-off bit, which a flying
+    AR.Drone obeys by landing; so when navdata says FLYING the bit is set and
+    the drone keeps hovering (after we disconnect its watchdog hovers it too).
+    """
+    from drivers.ardrone2.navdata import DroneState
+
+    nav = drone.latest
+    if nav is not None and DroneState.FLYING in nav.state and DroneState.EMERGENCY not in nav.state:
+        await drone.takeoff()
+        print(f"note: the drone at {host} is flying; holding it in the air while the pictures are taken", file=sys.stderr)
