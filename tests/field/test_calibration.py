@@ -210,3 +210,28 @@ def test_calibrated_profile_lets_the_estimator_see_through_the_lens(board_images
               f"{[round(1000 * e, 1) for e in errors['calibrated']]} mm, uncalibrated {[round(1000 * e, 1) for e in errors['uncalibrated']]} mm")
     assert max(errors["calibrated"]) < 0.01
     assert min(errors["uncalibrated"]) > 0.05
+
+
+def test_a_raw_pave_recording_calibrates_through_the_drivers_decoder(tmp_path, config_copy, capsys):
+    """--video on the bytes the drone sends on TCP 5555 (PaVE + H.264, from the simulator's encoder)."""
+    from drivers.simulator.video import PaveEncoder
+
+    encoder = PaveEncoder(640, 360, fps=15, idr_every=15, crf=18)
+    rng = np.random.default_rng(6)
+    path = tmp_path / "stream.pave"
+    with path.open("wb") as out:
+        number = 0
+        for pose in calibration_poses(BOARD, TRUE_CAMERA, count=12, seed=21):
+            image = render_board(BOARD, TRUE_CAMERA, pose, rng)
+            for _ in range(3):  # the board held still for a moment
+                for chunk in encoder.encode(image, number, number * 66):
+                    out.write(chunk)
+                number += 1
+    encoder.close()
+    assert path.read_bytes()[:4] == b"PaVE"
+    assert main(["--config", str(config_copy), "calibrate", "--video", str(path), "--every", "1", "--json", "--dry-run"]) == 0
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)
+    assert "stream.pave#" in captured.err and result["views_used"] >= 8
+    assert abs(result["fx"] / TRUE_CAMERA.fx - 1) < 0.01 and result["rms_px"] < 0.5
+    assert config_copy.read_text() == (REPO / "config.toml").read_text(), "--dry-run writes nothing"
