@@ -124,6 +124,7 @@ class _Link:
     pilot: PilotInput = HOVER
     takeoff: bool = False
     emergency_bit: bool = False
+    reset_pending: bool = False  # an emergency reset asked for while still falling
     command_ack: bool = False
     config_requested: bool = False
     navdata_mode: str = "bootstrap"  # "bootstrap", "demo" or "full"
@@ -277,6 +278,8 @@ class Simulation:
             if command.emergency and not link.emergency_bit:
                 self._toggle_emergency()
             link.emergency_bit = command.emergency
+            if not command.emergency:
+                link.reset_pending = False
         elif isinstance(command, (at.Pcmd, at.PcmdMag)):
             if command.hover:
                 link.pilot = HOVER
@@ -308,9 +311,15 @@ class Simulation:
             if not state.flying:
                 state.ctrl = CtrlState.DEFAULT
         elif not state.flying:  # the drone only leaves emergency standing on something
-            state.emergency = False
-            state.user_emergency = False
-            state.ctrl = CtrlState.LANDED
+            self._leave_emergency()
+        else:  # still falling: done once it lands, if the client still holds the bit
+            self.link.reset_pending = True
+
+    def _leave_emergency(self) -> None:
+        self.state.emergency = False
+        self.state.user_emergency = False
+        self.state.ctrl = CtrlState.LANDED
+        self.link.reset_pending = False
 
     def take_config_request(self) -> bool:
         """True once after each ``CTRL 4``: the server then sends :meth:`config_text` on TCP 5559."""
@@ -358,6 +367,8 @@ class Simulation:
         """Advance one physics step and say what the drone emits now."""
         if self.watchdog_tripped and self.link.pilot is not HOVER:
             self.link.pilot = HOVER
+        if self.link.reset_pending and not self.state.flying:
+            self._leave_emergency()
         self.wind = self._wind()
         t_next = (self.ticks + 1) * self.dt
         deck_next = self.ship.pose(t_next)
