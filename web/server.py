@@ -59,9 +59,10 @@ async def serve(
     """
     sock = sock if sock is not None else bind_socket(host, port)
     bound_port = sock.getsockname()[1]
+    # No per-message deflate: telemetry is ~2 KB of JSON; compressing it costs loop time, saves nothing on loopback or Wi-Fi.
     config = uvicorn.Config(
         app, lifespan="off", log_level=log_level, access_log=False, timeout_graceful_shutdown=SHUTDOWN_GRACE_S,
-        ws_ping_interval=10.0, ws_ping_timeout=10.0, ws_max_size=MAX_WS_MESSAGE_BYTES, h11_max_incomplete_event_size=MAX_HEADER_BYTES,
+        ws_ping_interval=10.0, ws_ping_timeout=10.0, ws_max_size=MAX_WS_MESSAGE_BYTES, ws_per_message_deflate=False, h11_max_incomplete_event_size=MAX_HEADER_BYTES,
     )
     server = _EmbeddedServer(config)
     console = getattr(app.state, "console", None)

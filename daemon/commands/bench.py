@@ -13,6 +13,7 @@ BENCHMARKS: dict[str, str] = {
     "sim": "sim",
     "flight": "flight",
     "estop": "estop",
+    "web": "web",
 }
 
 

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from tests.web.double import DaemonDouble
-from tests.web.stall import stalled_mjpeg_client, stalled_websocket_client, tick_lateness
+from daemon.bench.web_clients import count_mjpeg_frames, stalled_mjpeg_client, stalled_websocket_client, tick_lateness
 from web.app import create_app
 from web.server import serve
 from web.settings import WebSettings
@@ -38,21 +38,6 @@ class CameraSizedDouble(DaemonDouble):
             yield frames[n % len(frames)]
             n += 1
             await asyncio.sleep(1 / 30)
-
-
-async def _count_frames(port: int, seconds: float) -> int:
-    """A healthy viewer on a plain socket (an HTTP client library's set-up would itself block the loop)."""
-    reader, writer = await asyncio.open_connection("127.0.0.1", port)
-    writer.write(f"GET /api/video.mjpeg HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n".encode())
-    frames = 0
-    tail = b""
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        chunk = await asyncio.wait_for(reader.read(65536), 2)
-        frames += (tail + chunk).count(b"--helideck-frame")
-        tail = chunk[-20:]
-    writer.close()
-    return frames
 
 
 async def _wait_until_serving(port: int) -> None:
@@ -81,7 +66,7 @@ async def test_stalled_clients_do_not_delay_the_loop():
         attempts = []
         for _ in range(3):
             stalled += [stalled_mjpeg_client(port) for _ in range(3)] + [stalled_websocket_client(port) for _ in range(3)]
-            healthy = asyncio.create_task(_count_frames(port, 3.0))
+            healthy = asyncio.create_task(count_mjpeg_frames(port, 3.0))
             during = await tick_lateness(3.0)
             attempts.append((during, await healthy / 3.0))
             if during.p99_ms - baseline.p99_ms < 5.0:
