@@ -408,16 +408,22 @@ class DefaultPipeline:
         # The H.264 stream carries colour at half resolution, so the rim's size is read again from the
         # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
         # the colour edge, which the deck's brightness texture cannot pull sideways.
-        scale = self._luma_scale(image_bgr, (x0, y0, x1, y1), edge_px, params, roll, pitch)
-        if scale is not None:
-            params = np.array([scale, params[1], params[2]])
+        refit = self._luma_refit(image_bgr, (x0, y0, x1, y1), edge_px, params, roll, pitch)
+        if refit is not None:
+            params, edge_px, edge_w = refit
         radius_px = params[0] * self.pad.disc_radius * self.focal
         if rms_px > 1.0 or not (0.02 < params[0] < 20.0):
             return None
         region = hull_mask(contour, (h, w))
         return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
 
-    def _luma_scale(self, image_bgr, box, edge_px, params, roll, pitch) -> float | None:
+    def _luma_refit(self, image_bgr, box, edge_px, params, roll, pitch):
+        """Re-measure the rim on the full-resolution brightness step and refit the circle.
+
+        Compressed video (H.264, 4:2:0) carries colour at half resolution and shifts it by up to half a
+        pixel against brightness, which biases a colour edge; the pad's green is darker than the deck,
+        so the brightness step is the sharper, unbiased rim. The colour edge only seeds it.
+        """
         x0, y0, x1, y1 = box
         luma = -cv2.cvtColor(image_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY).astype(np.float32)
         w = to_level_plane(edge_px, self.camera, roll, pitch)
@@ -427,15 +433,24 @@ class DefaultPipeline:
         normals = ahead - edge_px
         normals /= np.maximum(np.hypot(normals[:, 0], normals[:, 1]), 1e-12)[:, None]
         refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=15.0)
-        if len(refined.points) < 0.5 * len(edge_px):
+        if len(refined.points) < max(12, 0.6 * len(edge_px)):
             return None
-        lw = to_level_plane(refined.points + (x0, y0), self.camera, roll, pitch)
-        dist = np.hypot(*(lw - params[1:]).T)
-        med = float(np.median(dist))
-        keep = np.abs(dist - med) * self.focal < self.params.edge_outlier_px
-        if keep.sum() < 12:
+        px = refined.points + (x0, y0)
+        lw = to_level_plane(px, self.camera, roll, pitch)
+        try:
+            fitted, res = fit_circle(lw, self.pad.disc_radius)
+            for _ in range(2):
+                inl = np.abs(res) * self.focal < self.params.edge_outlier_px
+                if inl.sum() < max(12, 0.5 * len(edge_px)):
+                    return None
+                px, lw = px[inl], lw[inl]
+                fitted, res = fit_circle(lw, self.pad.disc_radius)
+        except PoseSolveError:
             return None
-        return float(np.mean(dist[keep])) / self.pad.disc_radius
+        # Both edges must describe the same disc; otherwise keep the colour edge.
+        if abs(fitted[0] / params[0] - 1.0) > 0.01 or np.hypot(*(fitted[1:] - params[1:])) * self.focal > 1.5:
+            return None
+        return fitted, px, lw
 
     def _circle_similarity(self, disc: _Disc) -> Similarity:
         s, tx, ty = disc.params
@@ -544,16 +559,15 @@ def _relaxed(colour: HsvRange) -> HsvRange:
 
 
 def _evidence(image_bgr: np.ndarray, roi: tuple[slice, slice]) -> tuple[np.ndarray, np.ndarray]:
-    """Orange evidence R − B and white evidence min(B, G, R) inside ``roi``, float32.
+    """Brightness inside ``roi`` (float32) as the evidence for both the arrow and the H.
 
+    Against the dark green both the orange and the white are bright, and brightness keeps the
+    full resolution and the geometry that compressed video's half-resolution colour loses.
     No colour box is involved, so a lighting change scales the evidence but cannot switch it off.
     """
-    b, g, r = cv2.split(image_bgr[roi])
-    orange = np.zeros(image_bgr.shape[:2], np.float32)
-    white = np.zeros(image_bgr.shape[:2], np.float32)
-    orange[roi] = cv2.subtract(r, b)
-    white[roi] = cv2.min(cv2.min(b, g), r)
-    return orange, white
+    luma = np.zeros(image_bgr.shape[:2], np.float32)
+    luma[roi] = cv2.cvtColor(image_bgr[roi], cv2.COLOR_BGR2GRAY)
+    return luma, luma
 
 
 def _consistent(matched: tuple[np.ndarray, np.ndarray], sigma_limit: float) -> bool:
