@@ -100,18 +100,25 @@ class _TcpClients:
             self.waiting_for_idr.discard(writer)
             writer.close()
 
-    def send(self, data: bytes, *, drop_when_slow: bool = False, idr: bool = False) -> None:
+    def send(self, data: bytes, *, drop_when_slow: bool = False, idr: bool | None = None) -> None:
+        """Write to every client. ``drop_when_slow``: skip clients too far behind — for video (``idr`` given)
+        until the next IDR, since P-frames without their reference are useless; otherwise just this message."""
         for writer in list(self.writers):
             if writer.is_closing():
                 self.writers.discard(writer)
                 continue
             if drop_when_slow:
-                if writer.transport.get_write_buffer_size() > _SLOW_CLIENT_BYTES:
-                    self.waiting_for_idr.add(writer)
-                if writer in self.waiting_for_idr:
-                    if not idr:
+                slow = writer.transport.get_write_buffer_size() > _SLOW_CLIENT_BYTES
+                if idr is None:
+                    if slow:
                         continue
-                    self.waiting_for_idr.discard(writer)
+                else:
+                    if slow:
+                        self.waiting_for_idr.add(writer)
+                    if writer in self.waiting_for_idr:
+                        if not idr or slow:
+                            continue
+                        self.waiting_for_idr.discard(writer)
             writer.write(data)
 
     async def drain(self) -> None:

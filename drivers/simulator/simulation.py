@@ -500,15 +500,17 @@ class Simulation:
         return request
 
     def _blur_px(self, body_l: np.ndarray, r_lb: np.ndarray) -> tuple[float, float]:
-        """Image motion during the exposure at the image centre, from translation over the deck and body rates."""
+        """Image motion during the exposure at the image centre: translation over the surface below (deck
+        or sea, at its distance) and the body's rotation."""
         exposure = self.sim.video.exposure_ms / 1000.0
         if exposure <= 0:
             return (0.0, 0.0)
-        r_lc, centre = camera_pose(self.camera, body_l, r_lb)
-        v_rel_w = self.state.velocity - self.deck.point_velocity(self.state.position)
+        r_lc, _ = camera_pose(self.camera, body_l, r_lb)
+        surface = self.flight.surface_below(self.state.position, self.deck)
+        v_rel_w = self.state.velocity - surface.velocity
         v_c = r_lc.T @ (self.deck.rotation.T @ v_rel_w)
         omega_c = self.camera.r_bc.T @ self.state.angular_rates
-        depth = max(0.05, float(centre[2]))
+        depth = max(0.05, surface.height + float((r_lb @ self.camera.offset_vector)[2]))
         du = self.camera.fx * (-omega_c[1] - v_c[0] / depth)
         dv = self.camera.fy * (omega_c[0] - v_c[1] / depth)
         return (float(du * exposure), float(dv * exposure))

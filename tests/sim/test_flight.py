@@ -186,3 +186,18 @@ def test_low_battery_sets_its_bit_then_lands_and_refuses_take_off(settings):
     assert nav.ctrl_state == CtrlState.LANDED
     nav = pilot.fly(2.0)  # still asking to take off: refused
     assert nav.ctrl_state == CtrlState.LANDED and DroneState.FLYING not in nav.state
+
+
+def test_motion_blur_follows_speed_over_the_deck(settings):
+    pilot = Pilot(Simulation(settings, "default", seed=4))
+    pilot.take_off()
+    assert np.hypot(*pilot.sim.capture().effects.blur_px) < 0.5  # hovering: sharp
+    pilot.fly(4.0, flu=(0.0, 1.0, 0.0, 0.0))  # by now past the bow, over the sea: 4 m down, slower in the image
+    assert pilot.sim.truth.surface == "sea"
+    request = pilot.sim.capture()
+    speed = pilot.sim.truth.body_velocity_l[0]
+    height = pilot.sim.truth.height_above_surface + pilot.sim.camera.offset[2]
+    expected = pilot.sim.camera.fy * speed / height * settings.sim.video.exposure_ms / 1000.0
+    # Forward flight: the deck streams down the image (nose at the top), about speed·f/height·exposure pixels.
+    assert request.effects.blur_px[1] == pytest.approx(expected, rel=0.25)
+    assert abs(request.effects.blur_px[0]) < 0.3 * abs(request.effects.blur_px[1])
