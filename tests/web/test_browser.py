@@ -123,6 +123,12 @@ async def test_console_loads_with_live_video_and_telemetry(page, product, settin
     # The estimate table shows live numbers (the simulator's sensors are noisy, so they move).
     await page.wait_for_function(f"document.querySelector('#numbers-body').textContent !== {alt_text0!r}", timeout=10000)
     await page.screenshot(path=str(ARTIFACTS / "01-loaded.png"))
+    # Recording indicator on, and its link downloads the MCAP file being written.
+    await page.wait_for_function("document.querySelector('#rec-chip').classList.contains('active')", timeout=10000)
+    href = await page.get_attribute("#recording", "href")
+    async with httpx.AsyncClient(base_url=product.url, timeout=10) as client:
+        download = await client.get(href)
+    assert download.status_code == 200 and download.content.startswith(b"\x89MCAP"), (download.status_code, download.content[:16])
     assert not page.errors, page.errors
 
 
