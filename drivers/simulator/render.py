@@ -450,6 +450,8 @@ class Scene:
         layers = [(self.pad_mip, (0.0, 0.0))]
         if not _covers(view, (0.0, 0.0), (self.pad_half_extent, self.pad_half_extent)):
             layers.insert(0, (self.deck_mip, (0.0, 0.0)))
+        if centre[2] <= 1e-3:
+            layers = []  # the camera is below the deck (in the water beside the ship): only the sea is in view
         for mip, point in layers:
             level = mip.level_for(_footprint(camera, r_lc, centre, deck_plane, np.array(point)))
             render_textured_plane(image, mip.levels[level], mip.texel_to_plane(level), deck_plane, camera, r_lc, centre)

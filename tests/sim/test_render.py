@@ -181,3 +181,10 @@ def test_sea_moves_and_ship_tilt_moves_the_sea(scene, settings):
     tilted = PlanePose(body_to_pad(0.1, 0.0, 0.0), np.array([0.0, 0.0, -3.0]))
     c = scene.render(camera, body, np.eye(3), sea_plane=tilted)
     assert np.abs(a[corner].astype(int) - c[corner].astype(int)).mean() > 1.0
+
+
+def test_camera_below_the_deck_sees_only_sea(scene, settings):
+    camera = settings.camera("sim")
+    image = scene.render(camera, np.array([12.0, 0.0, -2.5]), np.eye(3))  # floating beside the ship
+    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+    assert cv2.inRange(hsv, (55, 200, 80), (65, 255, 120)).sum() == 0  # no pad drawn through the hull
