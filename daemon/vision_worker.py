@@ -49,7 +49,7 @@ class VisionWorkerSettings(BaseModel):
     annotate: bool = Field(True, description="draw the detected features for the console")
     restart_delay_s: float = Field(0.2, ge=0.0, le=10.0, description="pause before restarting a dead worker")
     start_timeout_s: float = Field(30.0, gt=0.0, description="how long a new worker may take to import and build its pipeline")
-    nice: int = Field(10, ge=0, le=19, description="CPU niceness added to the worker: a saturated pipeline must never starve control or the emergency stop")
+    nice: int = Field(5, ge=0, le=19, description="CPU niceness added to the worker: a saturated pipeline must never starve control or the emergency stop")
 
 
 @dataclass(frozen=True, slots=True)

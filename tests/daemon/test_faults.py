@@ -22,6 +22,8 @@ name = "{name}"
 position = [0.0, 0.0, 1.5]
 flying = true
 battery_percent = {battery}
+[drone_config]
+"control:altitude_max" = "10000"
 """
 
 
@@ -86,17 +88,21 @@ duration_s = 30.0
         await wait_until(lambda: sim_time(truth) >= 9.0, 30, "the dropout")
         phase_at_dropout = daemon.core.phase
         height_at_dropout = truth.latest["height_above_surface"]
+        dropout_t = daemon._now()
         print(f"dropout starts in {phase_at_dropout} at {height_at_dropout:.2f} m")
-        assert phase_at_dropout in ("HORIZONTAL_APPROACH", "DESCEND"), f"the dropout should come mid-descent, came in {phase_at_dropout}"
+        assert phase_at_dropout in ("HORIZONTAL_APPROACH", "DESCEND", "GO_AROUND"), f"the dropout should come during the landing, came in {phase_at_dropout}"
         await wait_until(lambda: sim_time(truth) >= 16.0, 20, "7 s of dropout")
         during = truth.between(9.0, 16.0)
         assert during, "no truth during the dropout"
         lowest = min(line["height_above_surface"] for line in during)
         assert all(line["ctrl_state"] not in ("LANDING", "LANDED") for line in during), "landed without seeing the pad"
         assert lowest > 0.3, f"descended to {lowest:.2f} m without vision"
-        reactions = [tr for tr in transitions(daemon, "planner") if tr.target in ("GO_AROUND", "FALLBACK", "ABORT")]
-        assert reactions, "the planner did not react to losing the pad"
-        assert "lost" in reactions[0].reason or "uncertain" in reactions[0].reason
+        planner = transitions(daemon, "planner")
+        assert not any(tr.target == "FINAL" and tr.t >= dropout_t for tr in planner), "entered FINAL blind"
+        if phase_at_dropout != "GO_AROUND":  # already going around (a vision gap before the dropout) is a reaction too
+            reactions = [tr for tr in planner if tr.target in ("GO_AROUND", "FALLBACK", "ABORT") and tr.t >= dropout_t]
+            assert reactions, "the planner did not react to losing the pad"
+            assert "lost" in reactions[0].reason or "uncertain" in reactions[0].reason
 
 
 async def test_vision_worker_kill_restarts_while_dead_reckoning_holds(settings, tmp_path) -> None:

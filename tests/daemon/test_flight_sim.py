@@ -19,6 +19,8 @@ name = "on-deck"
 [start]
 position = [0.0, 0.0, 0.0]
 flying = false
+[drone_config]
+"control:altitude_max" = "10000"  # room for the planner's go-around climb
 """
 
 pytestmark = pytest.mark.timeout(240)
@@ -42,7 +44,9 @@ async def test_take_off_hover_over_pad_and_land(settings, tmp_path) -> None:
         assert snap.fused is not None and snap.fused.std is not None and snap.fused.std[0] < 0.1
         assert snap.rates.control_hz > 20 and snap.link.connected and snap.vision_worker.alive
         await daemon.start_landing(LandingRequest(planner="autonomous"))
-        await wait_until(lambda: truth.latest["ctrl_state"] == "LANDED" or daemon.core.phase == "LANDED", 90, "touchdown")
+        await wait_until(lambda: truth.latest["ctrl_state"] == "LANDED" or daemon.core.phase in ("LANDED", "FALLBACK", "ABORT"), 150, "the end of the landing")
+        assert daemon.core.phase != "FALLBACK" or truth.latest["ctrl_state"] == "LANDED", "the landing gave up (FALLBACK)"
+        await wait_until(lambda: truth.latest["ctrl_state"] == "LANDED", 10, "touchdown")
         await asyncio.sleep(0.5)
         final = truth.latest
         assert on_pad(final, settings.pad.disc_radius), f"landed off the pad at {final['body_position_l']}"

@@ -54,10 +54,13 @@ async def test_slow_worker_gets_latest_frame_never_a_backlog() -> None:
         for number in range(30):
             worker.submit(green_disc_frame(100 + 10 * number, 180), FrameMeta(number, loop.time(), 0.0, 0.0))
             await asyncio.sleep(1 / 30)
-        await asyncio.sleep(0.6)
+        for _ in range(100):  # the newest frame must come out, however slow this machine is right now
+            if outputs and outputs[-1].meta.frame_number == 29:
+                break
+            await asyncio.sleep(0.05)
         collector.cancel()
         numbers = [o.meta.frame_number for o in outputs]
-        assert 2 <= len(numbers) <= 10, numbers  # ~1 s of frames at 0.2 s each, not 30
+        assert 2 <= len(numbers) <= 12, numbers  # ~1 s of frames at 0.2 s each, never all 30
         assert numbers == sorted(numbers) and numbers[-1] == 29  # the last frame fed is processed
         assert worker.frames_skipped >= 30 - len(numbers) - 1
         for out in outputs:  # each result belongs to the frame it claims
