@@ -173,6 +173,12 @@ def suggest_profile(
     h_extent = float(np.max(np.hypot(pad.h_outer_corners[:, 0], pad.h_outer_corners[:, 1]))) / r
     ring_in = (pad.ring_radius - pad.ring_width / 2.0) / r
     ring_out = max(pad.arrow_distance, pad.ring_radius + pad.ring_width / 2.0) / r
+    ring_core = (radius >= (pad.ring_radius - 0.25 * pad.ring_width) / r) & (radius <= (pad.ring_radius + 0.25 * pad.ring_width) / r)
+    ring_seen = float(np.count_nonzero(ring_core & (not_green > 0))) / max(1, int(np.count_nonzero(ring_core)))
+    if ring_seen < 0.5:
+        # Clicked inside the ring (the inner green is a disc too) or on another green object.
+        raise TuningError("no orange ring where the pad's ring should be: click on the green between the "
+                          "orange ring and the disc's edge")
     white_zone = (not_green > 0) & (radius <= h_extent * 1.1)
     orange_zone = (not_green > 0) & (radius >= ring_in * 0.92) & (radius <= ring_out * 1.05)
 

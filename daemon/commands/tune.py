@@ -100,6 +100,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError("no pictures received")
     images = [p.image for p in pictures]
     log = sys.stderr
+    if click is not None and not 0 <= args.click_image < len(pictures):
+        raise CommandError(f"--click-image {args.click_image}: there are {len(pictures)} picture(s) (0-{len(pictures) - 1})")
 
     results: list[Availability] = []
     for name, profile in vision.hsv_profiles.items():
@@ -110,8 +112,6 @@ def run(args: argparse.Namespace) -> int:
                     "availability": {r.profile: {"detected": r.detected, "total": r.total} for r in results}}
     shown_profile = vision.hsv_profiles[base_name]
     if click is not None:
-        if not 0 <= args.click_image < len(pictures):
-            raise CommandError(f"--click-image {args.click_image}: there are {len(pictures)} picture(s) (0-{len(pictures) - 1})")
         picture = pictures[args.click_image]
         try:
             suggestion = suggest_profile(picture.image, click, settings.pad, settings.tuning, vision.hsv_profiles[base_name])

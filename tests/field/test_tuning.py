@@ -106,6 +106,8 @@ def test_click_off_the_pad_is_refused_with_advice(world, hazy_pictures, config_c
     image = cv2.imread(str(hazy_pictures[0]))
     with pytest.raises(TuningError, match="image border|not round"):
         suggest_profile(image, (3, 3), settings.pad, settings.tuning)
+    with pytest.raises(TuningError, match="between the orange ring and the disc's edge"):
+        suggest_profile(image, pixel_of(camera, HOVER_POSES[0], (0.15, 0.15)), settings.pad, settings.tuning)  # inside the ring
     with pytest.raises(TuningError, match="outside"):
         suggest_profile(image, (5000, 3), settings.pad, settings.tuning)
     assert main(["--config", str(config_copy), "tune", str(hazy_pictures[0]), "--click", "3,3", "--save", "x"]) == 2
@@ -120,10 +122,12 @@ def test_click_off_the_pad_is_refused_with_advice(world, hazy_pictures, config_c
     (["x.png", "--save", "a"], "--save needs --click"),
     (["x.png", "--click", "1,1", "--save", "bad name!"], "profile name"),
     (["x.png", "--base", "nope"], "no such profile"),
+    (["x.png", "--click", "1,1", "--click-image", "3"], "there are 1 picture(s)"),
     (["missing.png"], "no such image file"),
 ])
 def test_bad_arguments_get_one_clear_line(tmp_path, monkeypatch, config_copy, capsys, argv, fragment):
     monkeypatch.chdir(tmp_path)
+    cv2.imwrite("x.png", np.full((36, 64, 3), 90, np.uint8))
     assert main(["--config", str(config_copy), "tune", *argv]) == 2
     err = capsys.readouterr().err
     assert err.startswith("helideck: error:") and fragment in err
