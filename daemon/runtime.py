@@ -435,10 +435,15 @@ class FlightDaemon(FlightDaemonApi):
 
     async def _telemetry_loop(self) -> None:
         period = 1.0 / self.settings.daemon.snapshot_hz
+        next_t = self._now()
         while True:
             self.rates["telemetry"].tick(self._now())
             self._telemetry.publish(self.snapshot())
-            await asyncio.sleep(period)
+            next_t += period  # absolute schedule: the rate does not sag by the work per snapshot
+            delay = next_t - self._now()
+            if delay < -period:
+                next_t, delay = self._now(), 0.0
+            await asyncio.sleep(max(delay, 0.0))
 
     # ------------------------------------------------------------------ bookkeeping
 
