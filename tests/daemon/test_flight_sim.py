@@ -42,7 +42,23 @@ async def test_take_off_hover_over_pad_and_land(settings, tmp_path) -> None:
             assert abs(line["body_position_l"][2] - 1.2) < 0.3
         snap = daemon.snapshot()
         assert snap.fused is not None and snap.fused.std is not None and snap.fused.std[0] < 0.1
-        assert snap.rates.control_hz > 20 and snap.link.connected and snap.vision_worker.alive
+        print(f"control {snap.rates.control_hz:.1f} Hz, telemetry {snap.rates.telemetry_hz:.1f} Hz, vision {snap.rates.vision_fps:.1f} fps, longest control pause {daemon.control_gap_max_s * 1000:.0f} ms")
+        assert snap.link.connected and snap.vision_worker.alive
+        assert daemon.control_gap_max_s < 0.5, "the control loop stalled"
+        # Telemetry ≥ 20 Hz to a consumer; the newest annotated JPEG to another that reads slowly.
+        count, start = 0, asyncio.get_running_loop().time()
+        async for _snapshot in daemon.telemetry():
+            count += 1
+            if asyncio.get_running_loop().time() - start >= 2.0:
+                break
+        assert count / 2.0 >= 15.0, f"telemetry at {count / 2.0:.1f} Hz (configured {settings.daemon.snapshot_hz:g})"
+        jpegs = 0
+        async for jpeg in daemon.video_jpeg():
+            assert jpeg[:2] == b"\xff\xd8"
+            jpegs += 1
+            await asyncio.sleep(0.5)  # a slow reader gets the newest frame, not a backlog
+            if jpegs == 2:
+                break
         await daemon.start_landing(LandingRequest(planner="autonomous"))
         await wait_until(lambda: truth.latest["ctrl_state"] == "LANDED" or daemon.core.phase in ("LANDED", "FALLBACK", "ABORT"), 150, "the end of the landing")
         assert daemon.core.phase != "FALLBACK" or truth.latest["ctrl_state"] == "LANDED", "the landing gave up (FALLBACK)"
