@@ -42,6 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--save", metavar="NAME", help="save the suggestion as [vision.hsv_profiles.NAME]")
     parser.add_argument("--pipeline", choices=("default", "thesis"), help="pipeline to count detections with (default: [vision] pipeline)")
     parser.add_argument("--camera", help="camera profile (default: [vision] camera)")
+    parser.add_argument("--compare", metavar="NAMES", help="comma-separated profiles to count detections for (default: all configured)")
     parser.add_argument("--masks", metavar="DIR", help="write the green/orange/white masks of the click picture as PNGs here")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(func=run)
@@ -94,6 +95,13 @@ def run(args: argparse.Namespace) -> int:
     base_name = args.base or vision.profile
     if base_name not in vision.hsv_profiles:
         raise CommandError(f"--base {base_name!r}: no such profile; configured: {', '.join(sorted(vision.hsv_profiles))}")
+    compare = list(vision.hsv_profiles) if not args.compare else [n.strip() for n in args.compare.split(",") if n.strip()]
+    unknown = [n for n in compare if n not in vision.hsv_profiles]
+    if unknown or not compare:
+        raise CommandError(f"--compare {args.compare!r}: unknown profile(s) {', '.join(unknown) or '(none given)'}; "
+                           f"configured: {', '.join(sorted(vision.hsv_profiles))}")
+    if base_name not in compare:
+        compare.append(base_name)  # "before" is always the profile in use
     click = parse_click(args.click) if args.click else None
     pictures = _pictures(args)
     if not pictures:
@@ -104,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--click-image {args.click_image}: there are {len(pictures)} picture(s) (0-{len(pictures) - 1})")
 
     results: list[Availability] = []
-    for name, profile in vision.hsv_profiles.items():
+    for name in compare:
+        profile = vision.hsv_profiles[name]
         result = availability(name, images, make_pipeline_factory(settings, pipeline, camera_name, profile))
         results.append(result)
         print(f"{pipeline} pipeline, profile {result}", file=log)

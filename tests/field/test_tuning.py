@@ -57,19 +57,20 @@ def config_copy(tmp_path):
 def test_saved_profile_restores_detection_in_haze(world, hazy_pictures, config_copy, capsys):
     settings, _, camera = world
     click = pixel_of(camera, HOVER_POSES[0], GREEN_POINT)
-    status = main(["--config", str(config_copy), "tune", *map(str, hazy_pictures), "--base", "sim",
+    # The thesis pipeline uses its thresholds as given (no adaptation), so before/after is the profile's doing.
+    status = main(["--config", str(config_copy), "tune", *map(str, hazy_pictures), "--base", "sim", "--compare", "sim", "--pipeline", "thesis",
                    "--click", f"{click[0]},{click[1]}", "--save", "haze", "--json"])
     captured = capsys.readouterr()
     assert status == 0, captured.err
     report = json.loads(captured.out)
     before, after = report["suggested"]["before"], report["suggested"]
     with capsys.disabled():
-        print(f"\ntuning in haze: availability before (profile sim) {before['detected']}/{before['total']}, "
+        print(f"\ntuning in haze (thesis pipeline): availability before (profile sim) {before['detected']}/{before['total']}, "
               f"after (tuned) {after['detected']}/{after['total']}")
     assert "availability before: sim" in captured.err
     assert before["detected"] <= 1, "the scenario must actually defeat the simulator profile"
     assert after["detected"] == after["total"] == len(HOVER_POSES)
-    # The profile is in the configuration and, selected there, finds the pad where it really is.
+    # The profile is in the configuration and, selected there, the default pipeline finds the pad where it really is.
     tuned = load_settings(config_copy)
     assert "haze" in tuned.vision.hsv_profiles and "tuned by `helideck tune`" in config_copy.read_text()
     for path, (position, _) in zip(hazy_pictures, HOVER_POSES):
@@ -122,6 +123,7 @@ def test_click_off_the_pad_is_refused_with_advice(world, hazy_pictures, config_c
     (["x.png", "--save", "a"], "--save needs --click"),
     (["x.png", "--click", "1,1", "--save", "bad name!"], "profile name"),
     (["x.png", "--base", "nope"], "no such profile"),
+    (["x.png", "--compare", "sim,nope"], "unknown profile(s) nope"),
     (["x.png", "--click", "1,1", "--click-image", "3"], "there are 1 picture(s)"),
     (["missing.png"], "no such image file"),
 ])
