@@ -44,35 +44,29 @@ async def _until_disconnect(ws: WebSocket, on_message: Callable[[str], Awaitable
 async def _serve_socket(ws: WebSocket, ctx: ConsoleContext, pusher: Callable[[], Awaitable[None]], on_message: Callable[[str], Awaitable[None]] | None = None) -> None:
     """Accept, then push and listen concurrently; whichever ends first (leave, stall, shutdown) ends both."""
     try:
-        slot = ctx.stream_slot()
-        slot.__enter__()
-    except TooManyViewers as error:
-        await ws.close(code=TRY_AGAIN_LATER, reason=str(error))
-        return
-    try:
-        await ws.accept()
-        tasks = {asyncio.create_task(pusher()), asyncio.create_task(_until_disconnect(ws, on_message))}
-        try:
-            done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
-        finally:
-            for task in tasks:
-                task.cancel()
-            for task in tasks:
-                with contextlib.suppress(asyncio.CancelledError, Exception):
-                    await task
-        for task in done:
-            error = task.exception()
-            if isinstance(error, TimeoutError):
+        with ctx.stream_slot():
+            await ws.accept()
+            tasks = {asyncio.create_task(pusher()), asyncio.create_task(_until_disconnect(ws, on_message))}
+            try:
+                done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+            finally:
+                for task in tasks:
+                    task.cancel()
+                for task in tasks:
+                    with contextlib.suppress(asyncio.CancelledError, Exception):
+                        await task
+            stalled = any(not task.cancelled() and isinstance(task.exception(), TimeoutError) for task in done)
+            if stalled:
                 log.info("console: dropped a stalled WebSocket client")
-                with contextlib.suppress(Exception):
-                    await asyncio.wait_for(ws.close(code=TRY_AGAIN_LATER, reason="client too slow"), 0.5)
-                return
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(ws.close(code=TRY_AGAIN_LATER, reason="client too slow") if stalled else ws.close(), 0.5)
+    except TooManyViewers as error:
+        # Accept first so the client sees "try again later" (1013), not a bare 403 handshake refusal.
         with contextlib.suppress(Exception):
-            await asyncio.wait_for(ws.close(), 0.5)
+            await ws.accept()
+            await ws.close(code=TRY_AGAIN_LATER, reason=str(error))
     except (WebSocketDisconnect, RuntimeError):
         pass
-    finally:
-        slot.__exit__(None, None, None)
 
 
 async def _push(ws: WebSocket, values: AsyncIterator[str], timeout_s: float) -> None:

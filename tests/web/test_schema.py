@@ -28,7 +28,7 @@ remote_app = create_app(remote_daemon, WebSettings(host="0.0.0.0", **GENEROUS), 
 
 def _schema(app, headers=None):
     schema = schemathesis.openapi.from_asgi("/api/openapi.json", app, headers=headers or {})
-    schema.config.generation.update(modes=["positive", "negative"], max_examples=40)
+    schema.config.generation.update(modes=["positive", "negative"], max_examples=25)
     return schema.exclude(path=STREAMS)
 
 

@@ -251,3 +251,18 @@ async def test_external_controller_socket(served):
                 errors.append(message["error"])
         assert errors == ["out of range", "invalid request", "invalid request"]
         assert [name for name, _ in daemon.commands] == ["external"]
+
+
+async def test_viewers_beyond_the_limit_are_refused_not_queued(served):
+    _, port, app = await served(WebSettings(max_stream_clients=1), None)
+    async with websockets.connect(f"ws://127.0.0.1:{port}/api/telemetry", open_timeout=2) as first:
+        await asyncio.wait_for(first.recv(), 2)
+        async with websockets.connect(f"ws://127.0.0.1:{port}/api/telemetry", open_timeout=2) as second:
+            with pytest.raises(websockets.exceptions.ConnectionClosed) as closed:
+                await asyncio.wait_for(second.recv(), 2)
+            assert closed.value.rcvd.code == 1013
+        async with httpx.AsyncClient(base_url=f"http://127.0.0.1:{port}") as client:
+            video = await client.get("/api/video.mjpeg")
+            assert video.status_code == 503 and video.json()["error"] == "too many viewers"
+        assert app.state.console.stream_clients == 1
+        await asyncio.wait_for(first.recv(), 2)  # the first viewer is unaffected
