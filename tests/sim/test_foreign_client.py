@@ -118,3 +118,41 @@ def test_garbage_on_every_port_is_survived(sim_server):
         client.close()
     finally:
         junk.close()
+
+
+def test_video_arrives_about_a_tenth_of_a_second_after_capture(sim_server):
+    """Latency on the drone's own clocks: the frame's PaVE timestamp against navdata's time at arrival."""
+    server, ports = sim_server
+    client = ForeignClient("127.0.0.1", ports.at, ports.navdata)
+    try:
+        client.handshake()
+        client.send('CONFIG="general:navdata_demo","FALSE"', 'CONFIG="video:video_channel","1"', "CTRL=5,0")
+        lags = []
+        with socket.create_connection(("127.0.0.1", ports.video)) as video:
+            video.settimeout(0.02)
+            buffer = b""
+            end = time.monotonic() + 3.0
+            while time.monotonic() < end:
+                client.send(client.ref(REF_LAND), client.pcmd(hover=True))
+                try:
+                    buffer += video.recv(1 << 16)
+                except socket.timeout:
+                    continue
+                packet = client.drain()
+                if packet is None or 1 not in packet.options:
+                    continue
+                raw = struct.unpack("<I", packet.options[1])[0]
+                now_s = (raw >> 21) + (raw & 0x1FFFFF) / 1e6  # navdata's time option: 11 bits of s, 21 of µs
+                while len(buffer) >= 64:
+                    header_size, payload_size = struct.unpack_from("<HI", buffer, 6)
+                    if len(buffer) < header_size + payload_size:
+                        break
+                    timestamp_ms = struct.unpack_from("<I", buffer, 24)[0]
+                    lags.append(now_s - timestamp_ms / 1000.0)
+                    buffer = buffer[header_size + payload_size:]
+        assert len(lags) >= 20
+        lag = float(np.median(lags))
+        print(f"median video latency {lag * 1000:.0f} ms over {len(lags)} frames")
+        assert 0.09 <= lag <= 0.4, f"median video latency {lag * 1000:.0f} ms"
+    finally:
+        client.close()
