@@ -336,16 +336,21 @@ class DefaultPipeline:
     # -- pieces
 
     def _resolve_half_turn(self, meas: YawMeasurement | None, timestamp: float) -> YawMeasurement | None:
-        """Keep the correlation's yaw when the arrow decided it; otherwise let tracking pick between the H's twins."""
+        """Choose between the H's two symmetric yaws: the arrow decides when it clearly does, else tracking.
+
+        With a recent yaw to follow, only a strong arrow vote (margin above 0.25) may turn the estimate
+        by half a turn; without one, a moderate vote (0.1) is enough and a weak one gives no yaw.
+        """
         if meas is None or meas.peak < 0.3:
             return None  # no clear pattern: not our pad
-        if meas.margin > 0.1:
-            return meas
         last = self._last
-        if last is None or last.yaw is None or timestamp - last.timestamp > 1.0:
-            return None
-        pick = min((meas.yaw, meas.alternative), key=lambda y: abs(wrap_angle(y - last.yaw)))
-        return YawMeasurement(pick, meas.sigma, meas.peak, meas.margin, meas.alternative)
+        tracked = last is not None and last.yaw is not None and timestamp - last.timestamp <= 1.0
+        if not tracked:
+            return meas if meas.margin > 0.1 else None
+        near = min((meas.yaw, meas.alternative), key=lambda y: abs(wrap_angle(y - last.yaw)))
+        if near != meas.yaw and meas.margin < 0.25:
+            return YawMeasurement(near, meas.sigma, meas.peak, meas.margin, meas.yaw)
+        return meas
 
     def _nothing(self, why: str, per_method: dict | None = None) -> VisionResult:
         return VisionResult(None, per_method or {name: None for name in METHOD_NAMES}, Features(), self.name, None, why)
@@ -448,7 +453,7 @@ class DefaultPipeline:
         except PoseSolveError:
             return None
         # Both edges must describe the same disc; otherwise keep the colour edge.
-        if abs(fitted[0] / params[0] - 1.0) > 0.01 or np.hypot(*(fitted[1:] - params[1:])) * self.focal > 1.5:
+        if abs(fitted[0] / params[0] - 1.0) > 0.03 or np.hypot(*(fitted[1:] - params[1:])) * self.focal > 3.0:
             return None
         return fitted, px, lw
 
