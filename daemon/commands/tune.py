@@ -111,6 +111,14 @@ def run(args: argparse.Namespace) -> int:
     if click is not None and not 0 <= args.click_image < len(pictures):
         raise CommandError(f"--click-image {args.click_image}: there are {len(pictures)} picture(s) (0-{len(pictures) - 1})")
 
+    suggestion = picture = None
+    if click is not None:  # before the (slow) counting, so a bad click fails at once
+        picture = pictures[args.click_image]
+        try:
+            suggestion = suggest_profile(picture.image, click, settings.pad, settings.tuning, vision.hsv_profiles[base_name])
+        except TuningError as error:
+            raise CommandError(f"{picture.label}: {error}") from None
+
     results: list[Availability] = []
     for name in compare:
         profile = vision.hsv_profiles[name]
@@ -120,12 +128,7 @@ def run(args: argparse.Namespace) -> int:
     report: dict = {"pipeline": pipeline, "pictures": len(images),
                     "availability": {r.profile: {"detected": r.detected, "total": r.total} for r in results}}
     shown_profile = vision.hsv_profiles[base_name]
-    if click is not None:
-        picture = pictures[args.click_image]
-        try:
-            suggestion = suggest_profile(picture.image, click, settings.pad, settings.tuning, vision.hsv_profiles[base_name])
-        except TuningError as error:
-            raise CommandError(f"{picture.label}: {error}") from None
+    if suggestion is not None and picture is not None:
         name = args.save or "suggested"
         tuned = availability(name, images, make_pipeline_factory(settings, pipeline, camera_name, suggestion.profile))
         before = next(r for r in results if r.profile == base_name)
