@@ -30,8 +30,8 @@ import numpy as np
 
 from drivers.ardrone2.navdata import CtrlState
 from drivers.simulator.settings import SimFlightModel
-from drivers.simulator.ship import DeckPose
-from estimation.frames import body_to_pad, euler_from_rotation, rot_z, wrap_angle
+from drivers.simulator.ship import DeckPose, rotation_rpy
+from estimation.frames import euler_from_rotation, rot_z, wrap_angle
 
 GRAVITY = 9.81
 
@@ -114,7 +114,7 @@ class DroneState:
 
     @property
     def rotation(self) -> np.ndarray:
-        return body_to_pad(self.roll, self.pitch, self.yaw)
+        return rotation_rpy(self.roll, self.pitch, self.yaw)
 
     @property
     def flying(self) -> bool:
@@ -222,7 +222,7 @@ class FlightModel:
             state.ctrl = CtrlState.FLYING if pilot.active else CtrlState.HOVERING
         # Zero tilt commands (or the hover flag) engage the optical-flow position hold, as sticks released do.
         holding = state.ctrl in (CtrlState.TAKEOFF, CtrlState.LANDING) or not pilot.progressive or (pilot.roll == 0.0 and pilot.pitch == 0.0)
-        heading = rot_z(state.yaw)
+        cos_yaw, sin_yaw = math.cos(state.yaw), math.sin(state.yaw)
         # Horizontal: tilt set-points from the pilot, or from the optical-flow position hold.
         if holding:
             v_rel = (state.velocity - surface.velocity)[:2]
@@ -238,7 +238,7 @@ class FlightModel:
             else:
                 state.hold_displacement = state.hold_displacement + v_rel * dt
             a_des_w = -k.hover_kp_per_s2 * state.hold_displacement - k.hover_kv_per_s * v_rel - state.hold_integral
-            a_des_h = heading[:2, :2].T @ a_des_w
+            a_des_h = (cos_yaw * a_des_w[0] + sin_yaw * a_des_w[1], -sin_yaw * a_des_w[0] + cos_yaw * a_des_w[1])
             pitch_ref = math.atan(a_des_h[0] / GRAVITY)
             roll_ref = -math.atan(a_des_h[1] * math.cos(state.pitch) / GRAVITY)
             limit = limits.euler_angle_max

@@ -14,7 +14,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimation.frames import rot_x, rot_y, rot_z
+from estimation.frames import rot_y, rot_z
+
+
+def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """R = Rz(yaw)·Ry(pitch)·Rx(roll) written out (as ``estimation.frames.body_to_pad``, a few times faster:
+    it runs several times per 5 ms physics tick)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,7 +91,7 @@ class ShipMotion:
         roll_rate = s.roll_amplitude * w_roll * math.cos(a_roll)
         pitch_rate = s.pitch_amplitude * w_pitch * math.cos(a_pitch)
         r_z, r_y = rot_z(s.heading), rot_y(pitch)
-        rotation = r_z @ r_y @ rot_x(roll)
+        rotation = rotation_rpy(roll, pitch, s.heading)
         surge = np.array([math.cos(s.heading), math.sin(s.heading), 0.0]) * s.surge_speed
         lever = rotation @ np.array([0.0, 0.0, s.freeboard])  # waterline centre → pad
         position = surge * t + np.array([0.0, 0.0, heave]) + lever

@@ -201,3 +201,12 @@ def test_motion_blur_follows_speed_over_the_deck(settings):
     # Forward flight: the deck streams down the image (nose at the top), about speed·f/height·exposure pixels.
     assert request.effects.blur_px[1] == pytest.approx(expected, rel=0.25)
     assert abs(request.effects.blur_px[0]) < 0.3 * abs(request.effects.blur_px[1])
+
+
+def test_closed_form_rotation_matches_the_shared_frames_module():
+    from drivers.simulator.ship import rotation_rpy
+    from estimation.frames import body_to_pad
+
+    rng = np.random.default_rng(0)
+    for roll, pitch, yaw in rng.uniform(-3, 3, (20, 3)):
+        assert rotation_rpy(roll, pitch, yaw) == pytest.approx(body_to_pad(roll, pitch, yaw), abs=1e-12)
