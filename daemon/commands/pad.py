@@ -78,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     detail = ""
     if suffix == ".pdf":
         tiles = plan_tiles(drawing, args.sheet, args.overlap_mm)
-        detail = f", {len(tiles)} sheet(s) of {args.sheet} ({tiles[0].rows} rows × {tiles[0].cols} columns)"
+        detail = (", one page" if args.sheet == "full" else
+                  f", {len(tiles)} sheet(s) of {args.sheet} ({tiles[0].rows} rows × {tiles[0].cols} columns) after an assembly page")
     print(f"wrote {out}: pad {diameter:.0f} mm at true scale{detail}")
     if args.diameter_mm is not None and abs(args.diameter_mm - 2000.0 * geometry.disc_radius) > 1e-6:
         side = out.with_suffix(".pad.toml")

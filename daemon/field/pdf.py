@@ -155,8 +155,37 @@ def _marks(tile: Tile, overlap_mm: float) -> list[str]:
     return ops
 
 
+def _overview(drawing: PadDrawing, tiles: list[Tile], overlap_mm: float) -> tuple[float, float, list[str]]:
+    """A first page for home printers: the whole pad reduced, the sheets' grid and their order."""
+    width, height = tiles[0].sheet_width, tiles[0].sheet_height
+    m = PRINTER_MARGIN_MM
+    top = m + 24.0
+    scale = min((width - 2 * m) / drawing.width, (height - top - m) / drawing.height)
+    u0 = (width - scale * drawing.width) / 2.0
+    ops = ["0 0 0 rg",
+           _text(m, m + 6.0, 6.0, "helideck landing pad - how to assemble"),
+           _text(m, m + 12.0, 3.2, f"{len(tiles)} sheets, {tiles[0].rows} rows x {tiles[0].cols} columns. Print every sheet at 100 % "
+                 "(no 'fit to page'); check the 100 mm scale bar."),
+           _text(m, m + 17.0, 3.2, f"Trim each sheet's top and left edge at its crop marks and lay it over its neighbours "
+                 f"({overlap_mm:.0f} mm overlap), edge on the grey ticks."),
+           f"q {_n(scale)} 0 0 {_n(scale)} {_n(u0)} {_n(top)} cm"]
+    ops += drawing_ops(drawing)
+    ops += ["0.85 0 0 RG", f"{_n(0.6 / scale)} w"]
+    for tile in tiles:
+        ops.append(f"{_n(tile.window_u)} {_n(tile.window_v)} {_n(tile.window_width)} {_n(tile.window_height)} re S")
+    ops.append("0.85 0 0 rg")
+    for tile in tiles:
+        label = f"{tile.row + 1},{tile.col + 1}"
+        ops.append(_text(tile.window_u + 4.0 / scale, tile.window_v + 12.0 / scale, 9.0 / scale, label))
+    ops.append("Q")
+    return width, height, ops
+
+
 def to_pdf(drawing: PadDrawing, sheet: str = "A4", overlap_mm: float = 10.0) -> bytes:
-    """The drawing as a PDF document, one page per tile (``sheet``: A4, A3 or full)."""
+    """The drawing as a PDF document, one page per tile (``sheet``: A4, A3 or full).
+
+    Tiled documents start with an assembly page (the pad reduced, the grid of sheets).
+    """
     tiles = plan_tiles(drawing, sheet, overlap_mm)
     body = drawing_ops(drawing)
     objects: list[bytes] = []  # object n is objects[n-1]
@@ -164,9 +193,11 @@ def to_pdf(drawing: PadDrawing, sheet: str = "A4", overlap_mm: float = 10.0) -> 
     objects.append(b"<< /Type /Catalog /Pages 2 0 R >>")
     objects.append(b"")  # pages tree, filled once the page refs are known
     objects.append(b"<< /Type /Font /Subtype /Type1 /BaseFont /Helvetica /Encoding /WinAnsiEncoding >>")
+    pages: list[tuple[float, float, list[str]]] = []
+    if sheet != "full":
+        pages.append(_overview(drawing, tiles, overlap_mm))
     for tile in tiles:
-        h_pt = tile.sheet_height * PT_PER_MM
-        ops = [f"q {_n(PT_PER_MM)} 0 0 {_n(-PT_PER_MM)} 0 {_n(h_pt)} cm"]
+        ops: list[str] = []
         if sheet == "full":
             ops += body
         else:
@@ -174,12 +205,15 @@ def to_pdf(drawing: PadDrawing, sheet: str = "A4", overlap_mm: float = 10.0) -> 
                     f"q 1 0 0 1 {_n(PRINTER_MARGIN_MM - tile.window_u)} {_n(PRINTER_MARGIN_MM - tile.window_v)} cm"]
             ops += body
             ops += ["Q", "Q"] + _marks(tile, overlap_mm)
-        ops.append("Q")
+        pages.append((tile.sheet_width, tile.sheet_height, ops))
+    for width, height, page_ops in pages:
+        h_pt = height * PT_PER_MM
+        ops = [f"q {_n(PT_PER_MM)} 0 0 {_n(-PT_PER_MM)} 0 {_n(h_pt)} cm", *page_ops, "Q"]
         stream = ("\n".join(ops) + "\n").encode("latin-1")
         objects.append(b"<< /Length %d >>\nstream\n" % len(stream) + stream + b"endstream")
         content_ref = len(objects)
         objects.append(
-            (f"<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {_n(tile.sheet_width * PT_PER_MM)} {_n(h_pt)}] "
+            (f"<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {_n(width * PT_PER_MM)} {_n(h_pt)}] "
              f"/Resources << /Font << /F1 3 0 R >> >> /Contents {content_ref} 0 R >>").encode("ascii"))
         page_refs.append(len(objects))
     kids = " ".join(f"{ref} 0 R" for ref in page_refs)

@@ -192,10 +192,12 @@ def test_full_size_pdf_measures_to_spec(tmp_path):
 def test_tiled_pdf_sheets_cover_the_pad_with_overlap(tmp_path, sheet, size_mm):
     out = tmp_path / f"pad-{sheet}.pdf"
     assert main(["pad", "--out", str(out), "--sheet", sheet]) == 0
-    pages = read_pdf(out.read_bytes())
-    assert len(pages) > 1
+    data = out.read_bytes()
+    pages = read_pdf(data)
+    assert len(pages) > 2
+    assert b"how to assemble" in data and not pages[0].clips, "the first page is the assembly overview"
     windows = []
-    for page in pages:
+    for page in pages[1:]:
         box_mm = sorted(np.array(page.media_box[2:]) / PT_PER_MM)
         assert box_mm == pytest.approx(sorted(size_mm), abs=0.01), "sheet must be exactly the paper size"
         _, shapes, to_pad = pdf_page_shapes(page)
@@ -286,3 +288,26 @@ def test_png_measures_to_spec(tmp_path):
     across = row(0.0)[int(cu - 200 * ppm):int(cu + 200 * ppm), 0].sum() / ppm
     along = col(-80.0)[int(cv - 200 * ppm):int(cv + 200 * ppm), 0].sum() / ppm
     assert abs(across - 200.0) <= TOL_MM and abs(along - 280.0) <= TOL_MM, (across, along)
+
+
+def test_pdf_cross_reference_table_points_at_every_object(tmp_path):
+    """Strict readers locate objects through the xref table: every offset must land on its object."""
+    import re
+
+    out = tmp_path / "pad.pdf"
+    assert main(["pad", "--out", str(out), "--sheet", "A3"]) == 0
+    data = out.read_bytes()
+    assert data.rstrip().endswith(b"%%EOF")
+    start = int(re.search(rb"startxref\n(\d+)\n%%EOF", data).group(1))
+    assert data[start:start + 4] == b"xref"
+    header = re.match(rb"xref\n0 (\d+)\n", data[start:])
+    count = int(header.group(1))
+    entries = data[start + header.end():].split(b"\n")[:count]
+    for number, entry in enumerate(entries[1:], start=1):
+        offset = int(entry[:10])
+        assert data[offset:].startswith(b"%d 0 obj" % number), f"object {number}"
+    lengths = re.findall(rb"<< /Length (\d+) >>\nstream\n", data)
+    for match in re.finditer(rb"<< /Length (\d+) >>\nstream\n", data):
+        length = int(match.group(1))
+        assert data[match.end() + length:match.end() + length + 9] == b"endstream"
+    assert lengths
