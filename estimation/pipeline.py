@@ -17,10 +17,8 @@ import cv2
 import numpy as np
 
 from estimation.camera import CameraModel
-from estimation.ellipse import EllipseFitError, fit_ellipse
 from estimation.features import (
     disc_contour,
-    ellipse_normals,
     fill_disc,
     green_hull,
     greenness,
@@ -202,11 +200,12 @@ class DefaultPipeline:
         roll, pitch = attitude if attitude is not None else (0.0, 0.0)
         att_sigma = math.radians(prm.attitude_sigma_deg if attitude is not None else prm.free_tilt_sigma_deg)
         hsv = to_hsv(image_bgr)
+        gray = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY)
         disc = None
         profile = self.learned
         for colour in (profile.green, _relaxed(profile.green)):
             green = segment(hsv, colour)
-            disc = self._find_disc(image_bgr, green, roll, pitch)
+            disc = self._find_disc(image_bgr, gray, green, roll, pitch)
             if disc is not None:
                 break
         region = disc.region if disc is not None else None
@@ -218,8 +217,6 @@ class DefaultPipeline:
         # Everything after the green mask only looks inside the pad's region of the frame.
         rx, ry, rw, rh = cv2.boundingRect(region)
         roi = (slice(ry, ry + rh), slice(rx, rx + rw))
-        gray = np.zeros(region.shape, np.uint8)
-        gray[roi] = cv2.cvtColor(image_bgr[roi], cv2.COLOR_BGR2GRAY)
         white = np.zeros_like(region)
         orange = np.zeros_like(region)
         white[roi] = cv2.bitwise_and(segment(hsv[roi], profile.white), region[roi])
@@ -231,7 +228,7 @@ class DefaultPipeline:
         if disc is not None:
             circle_sim = self._circle_similarity(disc)
             if disc.radius_px >= prm.yaw_min_disc_radius_px and (orange.any() or white.any()):
-                evidence_o, evidence_w = _evidence(image_bgr, roi)
+                evidence_o, evidence_w = _evidence(gray, roi)
                 yaw_meas = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins)
                 yaw_meas = self._resolve_half_turn(yaw_meas, timestamp)
             if yaw_meas is None and disc.radius_px >= 3 * prm.yaw_min_disc_radius_px:
@@ -355,7 +352,7 @@ class DefaultPipeline:
     def _nothing(self, why: str, per_method: dict | None = None) -> VisionResult:
         return VisionResult(None, per_method or {name: None for name in METHOD_NAMES}, Features(), self.name, None, why)
 
-    def _find_disc(self, image_bgr: np.ndarray, green: np.ndarray, roll: float, pitch: float) -> _Disc | None:
+    def _find_disc(self, image_bgr: np.ndarray, gray: np.ndarray, green: np.ndarray, roll: float, pitch: float) -> _Disc | None:
         prm = self.params
         contour = disc_contour(green, prm.min_disc_area_px)
         if contour is None:
@@ -369,12 +366,6 @@ class DefaultPipeline:
         if len(candidates) > prm.edge_points_max:
             pick = np.linspace(0, len(candidates) - 1, prm.edge_points_max).astype(int)
             candidates, normals = candidates[pick], normals[pick]
-        try:
-            ellipse = fit_ellipse(candidates)
-        except EllipseFitError:
-            return None
-        if not (ellipse.minor > 0.3 * ellipse.major and ellipse.major < 4 * max(h, w)):
-            return None
         x, y, bw, bh = cv2.boundingRect(contour.reshape(-1, 1, 2))
         m = int(math.ceil(prm.edge_search_px)) + 3
         x0, y0, x1, y1 = max(0, x - m), max(0, y - m), min(w, x + bw + m), min(h, y + bh + m)
@@ -396,24 +387,25 @@ class DefaultPipeline:
         edge_px, edge_w = edge_px[ok], edge_w[ok]
         if len(edge_w) < 12:
             return None
+        found = len(edge_w)
         try:
             params, res = fit_circle(edge_w, self.pad.disc_radius)
-            for k in range(3):
+            for k in range(2):
                 limit = prm.edge_outlier_px / self.focal
                 if k == 0:  # first pass: robust scale, so a few stray points cannot set the threshold
                     limit = max(limit, 3.0 * 1.4826 * float(np.median(np.abs(res - np.median(res)))))
                 inl = np.abs(res) < limit
-                if inl.sum() < 12:
-                    return None
+                if inl.sum() < max(12, 0.5 * found):
+                    return None  # most of the outline is not one circle: not a disc
                 edge_px, edge_w = edge_px[inl], edge_w[inl]
-                params, res = fit_circle(edge_w, self.pad.disc_radius)
+                params, res = fit_circle(edge_w, self.pad.disc_radius, initial=params)
         except PoseSolveError:
             return None
         rms_px = float(np.sqrt(np.mean(res**2))) * self.focal
         # The H.264 stream carries colour at half resolution, so the rim's size is read again from the
         # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
         # the colour edge, which the deck's brightness texture cannot pull sideways.
-        refit = self._luma_refit(image_bgr, (x0, y0, x1, y1), edge_px, params, roll, pitch)
+        refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, params, roll, pitch)
         if refit is not None:
             params, edge_px, edge_w = refit
         radius_px = params[0] * self.pad.disc_radius * self.focal
@@ -422,7 +414,7 @@ class DefaultPipeline:
         region = hull_mask(contour, (h, w))
         return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
 
-    def _luma_refit(self, image_bgr, box, edge_px, params, roll, pitch):
+    def _luma_refit(self, gray, box, edge_px, params, roll, pitch):
         """Re-measure the rim on the full-resolution brightness step and refit the circle.
 
         Compressed video (H.264, 4:2:0) carries colour at half resolution and shifts it by up to half a
@@ -430,7 +422,7 @@ class DefaultPipeline:
         so the brightness step is the sharper, unbiased rim. The colour edge only seeds it.
         """
         x0, y0, x1, y1 = box
-        luma = -cv2.cvtColor(image_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY).astype(np.float32)
+        luma = -gray[y0:y1, x0:x1].astype(np.float32)
         w = to_level_plane(edge_px, self.camera, roll, pitch)
         d = w - params[1:]
         n_w = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
@@ -443,13 +435,12 @@ class DefaultPipeline:
         px = refined.points + (x0, y0)
         lw = to_level_plane(px, self.camera, roll, pitch)
         try:
-            fitted, res = fit_circle(lw, self.pad.disc_radius)
-            for _ in range(2):
-                inl = np.abs(res) * self.focal < self.params.edge_outlier_px
-                if inl.sum() < max(12, 0.5 * len(edge_px)):
-                    return None
-                px, lw = px[inl], lw[inl]
-                fitted, res = fit_circle(lw, self.pad.disc_radius)
+            fitted, res = fit_circle(lw, self.pad.disc_radius, initial=params)
+            inl = np.abs(res) * self.focal < self.params.edge_outlier_px
+            if inl.sum() < max(12, 0.5 * len(edge_px)):
+                return None
+            px, lw = px[inl], lw[inl]
+            fitted, res = fit_circle(lw, self.pad.disc_radius, initial=fitted)
         except PoseSolveError:
             return None
         # Both edges must describe the same disc; otherwise keep the colour edge.
@@ -563,15 +554,15 @@ def _relaxed(colour: HsvRange) -> HsvRange:
     return HsvRange(h=colour.h, s=(max(0.0, colour.s[0] - 45.0), 100.0), v=(max(0.0, colour.v[0] - 12.0), min(100.0, colour.v[1] + 30.0)))
 
 
-def _evidence(image_bgr: np.ndarray, roi: tuple[slice, slice]) -> tuple[np.ndarray, np.ndarray]:
+def _evidence(gray: np.ndarray, roi: tuple[slice, slice]) -> tuple[np.ndarray, np.ndarray]:
     """Brightness inside ``roi`` (float32) as the evidence for both the arrow and the H.
 
     Against the dark green both the orange and the white are bright, and brightness keeps the
     full resolution and the geometry that compressed video's half-resolution colour loses.
     No colour box is involved, so a lighting change scales the evidence but cannot switch it off.
     """
-    luma = np.zeros(image_bgr.shape[:2], np.float32)
-    luma[roi] = cv2.cvtColor(image_bgr[roi], cv2.COLOR_BGR2GRAY)
+    luma = np.zeros(gray.shape, np.float32)
+    luma[roi] = gray[roi]
     return luma, luma
 
 

@@ -112,7 +112,9 @@ class Similarity:
         return np.column_stack((c * q[:, 0] - s * q[:, 1], s * q[:, 0] + c * q[:, 1]))
 
 
-def fit_circle(w: np.ndarray, radius_m: float, weights: np.ndarray | None = None, iterations: int = 6) -> tuple[np.ndarray, np.ndarray]:
+def fit_circle(
+    w: np.ndarray, radius_m: float, weights: np.ndarray | None = None, iterations: int = 6, initial: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Geometric circle fit on the level plane: ``|w - t| = s·R``.
 
     Returns ``(params (s, tx, ty), residuals)``. Starts from the algebraic
@@ -122,14 +124,17 @@ def fit_circle(w: np.ndarray, radius_m: float, weights: np.ndarray | None = None
     if len(w) < 3:
         raise PoseSolveError("a circle needs at least 3 edge points")
     wt = np.ones(len(w)) if weights is None else np.asarray(weights, float)
-    a = np.column_stack((w[:, 0], w[:, 1], np.ones(len(w))))
-    b = (w**2).sum(axis=1)
-    sol, *_ = np.linalg.lstsq(a * wt[:, None], b * wt, rcond=None)
-    tx, ty = sol[0] / 2, sol[1] / 2
-    r2 = sol[2] + tx * tx + ty * ty
-    if not r2 > 0:
-        raise PoseSolveError("edge points do not lie on a circle")
-    params = np.array([math.sqrt(r2) / radius_m, tx, ty])
+    if initial is not None:
+        params = np.array(initial, dtype=float)
+    else:
+        a = np.column_stack((w[:, 0], w[:, 1], np.ones(len(w))))
+        b = (w**2).sum(axis=1)
+        sol, *_ = np.linalg.lstsq(a * wt[:, None], b * wt, rcond=None)
+        tx, ty = sol[0] / 2, sol[1] / 2
+        r2 = sol[2] + tx * tx + ty * ty
+        if not r2 > 0:
+            raise PoseSolveError("edge points do not lie on a circle")
+        params = np.array([math.sqrt(r2) / radius_m, tx, ty])
     jac = np.empty((len(w), 3))
     jac[:, 0] = -radius_m
     for _ in range(iterations):
