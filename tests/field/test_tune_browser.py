@@ -63,6 +63,8 @@ async def test_tuning_panel_suggests_checks_and_saves(tmp_path):
 
     app = create_app(DaemonDouble(), settings.web, token=None, pad=settings.pad, panel_modules=("web.tune",))
     app.state.config_path = config
+    daemon = app.state.console.daemon
+    daemon.latest_frame = lambda: image  # the raw-picture hook a flight daemon offers the panel
     listening: asyncio.Future[int] = asyncio.get_running_loop().create_future()
     server = asyncio.create_task(serve(app, "127.0.0.1", 0, on_listening=listening.set_result))
     try:
@@ -97,6 +99,11 @@ async def test_tuning_panel_suggests_checks_and_saves(tmp_path):
             await page.click("#tune-save")
             await until(page, "() => document.querySelector('#tune-status').textContent.includes('saved profile browser-haze')")
             assert await page.eval_on_selector("#tune-profile", "s => s.value") == "browser-haze"
+            # Live: the panel re-captures the camera picture by itself.
+            before = await page.eval_on_selector("#tune-frame", "img => img.src")
+            await page.check("#tune-live")
+            await until(page, f"() => document.querySelector('#tune-frame').src !== {before!r}", what="a live frame")
+            await page.uncheck("#tune-live")
             ARTIFACTS.mkdir(parents=True, exist_ok=True)
             await page.screenshot(path=str(ARTIFACTS / "tuning-panel.png"), full_page=True)
             assert not errors, errors

@@ -167,6 +167,28 @@ export async function mount(container, api) {
     } catch (error) { say(`capture: ${error.message}`); }
   } }, "Capture camera picture");
 
+  // "Live": re-capture the camera picture about once a second and redraw the masks under the current boxes.
+  let liveTimer = null;
+  const liveBox = el("input", { type: "checkbox", id: "tune-live" });
+  liveBox.addEventListener("change", () => {
+    clearInterval(liveTimer);
+    liveTimer = null;
+    if (!liveBox.checked) return;
+    let busy = false;
+    liveTimer = setInterval(async () => {
+      if (busy || !container.isConnected) return;
+      busy = true;
+      try {
+        await imageRequest(api, "POST", "/api/tune/capture");
+        await loadFrame();
+      } catch (error) {
+        say(`live: ${error.message}`);
+        liveBox.checked = false;
+        clearInterval(liveTimer);
+      } finally { busy = false; }
+    }, 1000);
+  });
+
   const checkButton = el("button", { type: "button", id: "tune-check-button", onclick: async () => {
     try {
       const result = await api.request("POST", "/api/tune/check", { profile: boxes });
@@ -197,7 +219,7 @@ export async function mount(container, api) {
 
   container.append(
     el("div", { class: "panel-title" }, "Colour tuning ", el("span", { class: "muted" }, "HSV boxes of thesis Table 4.1, for today's light")),
-    el("div", {}, captureButton, " or upload ", fileInput, " · profile ", profileSelect, " ", useButton),
+    el("div", {}, captureButton, " ", el("label", {}, liveBox, " live"), " or upload ", fileInput, " · profile ", profileSelect, " ", useButton),
     el("div", { class: "tune-row" }, frame),
     status,
     el("div", { class: "tune-colours" }, ...colourRows),
