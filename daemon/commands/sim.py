@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import logging
 import sys
 
 from daemon.errors import CommandError
@@ -47,6 +48,7 @@ def parse_ports(text: str, defaults: SimPorts) -> SimPorts:
 def run(args: argparse.Namespace) -> int:
     from drivers.simulator.server import SimServer  # heavy imports (PyAV) only when serving
 
+    logging.basicConfig(level=logging.WARNING, format="helideck sim: %(message)s", stream=sys.stderr)
     settings = load_settings(args.config)
     scenario = load_scenario(args.scenario or settings.sim.scenario)
     ports = parse_ports(args.ports, settings.sim.ports) if args.ports else settings.sim.ports

@@ -31,6 +31,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import math
 import socket
 from dataclasses import dataclass
 from pathlib import Path
@@ -170,6 +171,7 @@ class SimServer:
         self.datagrams = 0  # AT datagrams received
         self.processed = 0  # fast mode: AT datagrams whose ticks have run and whose output is sent
         self._last_navdata: bytes | None = None
+        self._last_warning_s = -math.inf
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -245,8 +247,19 @@ class SimServer:
         if self.fast:
             self._at_queue.put_nowait(data)
             return
-        self.sim.apply_datagram(data)
+        self._apply(data)
         self._send_config_if_asked()
+
+    def _apply(self, data: bytes) -> None:
+        """Apply a datagram; say (at most once a second) what was ignored, as the drone silently would."""
+        stats = self.sim.stats
+        ignored = stats.malformed + stats.bad_config
+        self.sim.apply_datagram(data)
+        if stats.malformed + stats.bad_config > ignored:
+            now = self.sim.time_s
+            if now - self._last_warning_s >= 1.0:
+                self._last_warning_s = now
+                log.warning("ignored AT input (%d so far): %s", stats.malformed + stats.bad_config, stats.last_bad)
 
     def _on_navdata_hello(self, addr: tuple) -> None:
         if addr not in self.navdata_clients:
@@ -330,7 +343,7 @@ class SimServer:
         sim = self.sim
         while True:
             data = await self._at_queue.get()
-            sim.apply_datagram(data)
+            self._apply(data)
             self._send_config_if_asked()
             for _ in range(self.ticks_per_datagram):
                 due = sim.tick()
