@@ -19,6 +19,7 @@ import asyncio
 import multiprocessing as mp
 import multiprocessing.connection
 import os
+import pickle
 import select
 import signal
 import struct
@@ -198,6 +199,7 @@ class VisionWorker:
         self.last_latency_s: float | None = None
         self._done_times: deque[float] = deque(maxlen=60)
         self.last_error: str | None = None
+        self._inbox = bytearray()  # partial result bytes from the worker
 
     # -- lifecycle
 
@@ -242,6 +244,8 @@ class VisionWorker:
         doorbell_r, doorbell_w = self._context.Pipe(duplex=False)
         results_r, results_w = self._context.Pipe(duplex=False)
         os.set_blocking(doorbell_w.fileno(), False)
+        os.set_blocking(results_r.fileno(), False)
+        self._inbox = bytearray()
         process = self._context.Process(
             target=_child_main,
             args=(self._factory, self._shm.name, doorbell_r, results_w, self._settings.jpeg_quality, self._settings.annotate, self._settings.nice),
@@ -330,18 +334,49 @@ class VisionWorker:
         self._drain_results()
 
     def _drain_results(self) -> None:
+        """Read whatever bytes are there, never wait for the rest of a message.
+
+        ``Connection.recv`` would block the event loop until a half-written
+        result is complete — for as long as the (lower-priority) worker stays
+        descheduled. Instead the bytes are buffered and only complete frames
+        (multiprocessing's 4-byte big-endian length prefix, then the pickle)
+        are decoded.
+        """
         conn = self._results_r
-        while conn is not None:
+        if conn is None:
+            return
+        fd = conn.fileno()
+        while True:
             try:
-                if not conn.poll():
-                    return
-                message = conn.recv()
-            except (EOFError, OSError):
+                chunk = os.read(fd, 1 << 20)
+            except BlockingIOError:
+                break
+            except OSError:
+                chunk = b""
+            if not chunk:  # the worker is gone; the supervisor restarts it
                 try:
-                    self._loop.remove_reader(conn.fileno())
+                    self._loop.remove_reader(fd)
                 except (ValueError, OSError):
                     pass
-                return
+                break
+            self._inbox += chunk
+        while len(self._inbox) >= 4:
+            size = struct.unpack_from("!i", self._inbox, 0)[0]
+            header = 4
+            if size == -1:  # multiprocessing's prefix for messages beyond 2 GiB
+                if len(self._inbox) < 12:
+                    break
+                size = struct.unpack_from("!Q", self._inbox, 4)[0]
+                header = 12
+            if len(self._inbox) < header + size:
+                break
+            payload = bytes(self._inbox[header : header + size])
+            del self._inbox[: header + size]
+            try:
+                message = pickle.loads(payload)
+            except Exception as error:  # a result type the parent cannot import: report, keep going
+                self.last_error = f"undecodable worker message: {type(error).__name__}: {error}"
+                continue
             self._on_message(message)
 
     def _on_message(self, message: tuple) -> None:
