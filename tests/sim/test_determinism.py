@@ -7,7 +7,6 @@ import socket
 import struct
 import time
 
-import numpy as np
 
 from drivers.simulator.simulation import Simulation
 from tests.sim.conftest import served
