@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import re
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -24,6 +25,7 @@ from daemon.settings import default_config_path, load_settings
 from estimation.calibration import BoardSpec, CalibrationError, CalibrationResult, ViewCollector, calibrate, find_board
 
 DEFAULT_PROFILE = "ardrone2-bottom"
+PROFILE_NAME = re.compile(r"^[A-Za-z0-9_-]{1,40}$")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -73,11 +75,47 @@ def _for_each_picture(args: argparse.Namespace, handle) -> None:
             return
 
 
+class _Session:
+    """The views collected so far and the progress line printed for each picture."""
+
+    def __init__(self, board: BoardSpec, args: argparse.Namespace, min_motion: float, quiet: bool) -> None:
+        self.board, self.args, self.min_motion, self.quiet = board, args, min_motion, quiet
+        self.collector: ViewCollector | None = None
+        self.seen = self.found = 0
+
+    def handle(self, picture: Picture) -> bool:
+        """Look for the board in one picture; True once enough views are kept."""
+        self.seen += 1
+        height, width = picture.image.shape[:2]
+        if self.collector is None:
+            self.collector = ViewCollector(self.board, width, height, max_views=self.args.max_views, min_motion=self.min_motion)
+        collector = self.collector
+        if (width, height) != (collector.width, collector.height):
+            raise CommandError(
+                f"{picture.label}: {width}×{height} differs from the first picture's {collector.width}×{collector.height}; "
+                "calibrate one resolution at a time")
+        corners = find_board(picture.image, self.board)
+        if corners is None:
+            status = "no board"
+        else:
+            self.found += 1
+            status = "kept" if collector.offer(corners) else "near-duplicate, skipped"
+        if not self.quiet or corners is not None:  # a video's boardless frames would drown the progress
+            print(f"[{self.seen}] {picture.label}: {status}; views {len(collector.views)}/{self.args.min_views}+ — "
+                  f"{collector.coverage.report()}", file=sys.stderr)
+        if len(collector.views) >= self.args.max_views:
+            print(f"kept {self.args.max_views} views; stopping", file=sys.stderr)
+            return True
+        return False
+
+
 def run(args: argparse.Namespace) -> int:
     try:
         board = BoardSpec.parse(args.board, args.square_mm)
     except CalibrationError as error:
         raise CommandError(str(error)) from None
+    if not PROFILE_NAME.match(args.profile):
+        raise CommandError(f"--profile {args.profile!r}: a profile name is 1-40 letters, digits, '-' or '_'")
     if args.min_views < 3:
         raise CommandError(f"--min-views {args.min_views}: at least 3 views are needed to solve for distortion")
     if args.max_views < args.min_views:
@@ -89,37 +127,9 @@ def run(args: argparse.Namespace) -> int:
 
     log = sys.stderr
     # Views of a still image set are all deliberate; only a video repeats itself.
-    min_motion = 0.03 if (args.video or args.drone) else 0.002
-    progress = {"seen": 0, "found": 0}
-    holder: dict[str, ViewCollector] = {}
-
-    def handle(picture: Picture) -> bool:
-        progress["seen"] += 1
-        height, width = picture.image.shape[:2]
-        collector = holder.get("c")
-        if collector is None:
-            collector = holder["c"] = ViewCollector(board, width, height, max_views=args.max_views, min_motion=min_motion)
-        elif (width, height) != (collector.width, collector.height):
-            raise CommandError(
-                f"{picture.label}: {width}×{height} differs from the first picture's {collector.width}×{collector.height}; "
-                "calibrate one resolution at a time")
-        corners = find_board(picture.image, board)
-        if corners is None:
-            status = "no board"
-        else:
-            progress["found"] += 1
-            status = "kept" if collector.offer(corners) else "near-duplicate, skipped"
-        if not (args.video or args.drone) or corners is not None:
-            print(f"[{progress['seen']}] {picture.label}: {status}; views {len(collector.views)}/{args.min_views}+ — "
-                  f"{collector.coverage.report()}", file=log)
-        if len(collector.views) >= args.max_views:
-            print(f"kept {args.max_views} views; stopping", file=log)
-            return True
-        return False
-
-    _for_each_picture(args, handle)
-    collector = holder.get("c")
-    seen, found = progress["seen"], progress["found"]
+    session = _Session(board, args, min_motion=0.03 if (args.video or args.drone) else 0.002, quiet=bool(args.video or args.drone))
+    _for_each_picture(args, session.handle)
+    collector, seen, found = session.collector, session.seen, session.found
     if collector is None:
         raise CommandError("no pictures to calibrate from")
     try:
