@@ -41,7 +41,7 @@ from drivers.ardrone2.navdata import CtrlState, DroneState as StateBits, FluStat
 from drivers.simulator import packets
 from drivers.simulator.physics import HOVER, DeckArea, DroneState, FlightModel, Limits, PilotInput
 from drivers.simulator.render import CameraEffects, DeckSpec, Lighting, Occluder, PlanePose, Scene, SeaSpec, camera_pose
-from drivers.simulator.scenario import Scenario, load_scenario
+from drivers.simulator.scenario import Scenario, ScenarioError, load_scenario
 from drivers.simulator.sensors import Readings, Sensors
 from drivers.simulator.ship import DeckPose, ShipMotion, ShipMotionSpec
 from drivers.simulator.truth import GroundTruth
@@ -186,6 +186,8 @@ class Simulation:
             self.flight.place_on_deck(self.state, start, sc.start_yaw, self.deck)
         for key, value in sc.drone_config.items():
             self._set_config(key, value)
+            if self.stats.bad_config:
+                raise ScenarioError(f"scenario {sc.name!r}: key 'drone_config.{key}': {self.stats.last_bad}")
         self.link.command_ack = False
         self.readings: Readings = self.sensors.step(self.state, self.flight.surface_below(self.state.position, self.deck), self.deck.position[2], self.dt)
 

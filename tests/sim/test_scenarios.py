@@ -87,3 +87,9 @@ def test_front_camera_until_the_bottom_one_is_chosen(settings):
     sim.apply_datagram(b'AT*CONFIG=1,"video:video_channel","1"\r')
     bottom = sim.render_frame()
     assert bottom.shape == front.shape and not np.array_equal(bottom[:40], front[:40])
+
+
+def test_bad_drone_config_in_a_scenario_is_named(settings):
+    scenario = parse_scenario({"name": "x", "drone_config": {"control:euler_angle_max": "2.5"}})
+    with pytest.raises(ScenarioError, match=r"drone_config\.control:euler_angle_max"):
+        Simulation(settings, scenario, seed=1)
