@@ -24,8 +24,12 @@ export class Hud {
     ctx.fillStyle = GREEN;
     ctx.lineWidth = 2;
     ctx.font = "600 14px ui-monospace, 'DejaVu Sans Mono', monospace";
-    ctx.shadowColor = "rgba(0,0,0,0.9)";
-    ctx.shadowBlur = 3;
+    // No shadowBlur: in a software-rendered browser it costs more than the whole rest of the HUD.
+    ctx.save();
+    ctx.fillStyle = "rgba(0, 0, 0, 0.35)";
+    ctx.fillRect(6, h / 2 - 28, 132, 66);
+    ctx.fillRect(w - 160, h / 2 - 28, 154, 66);
+    ctx.restore();
 
     const [rollDeg, pitchDeg, yawDeg] = state.attitude_deg || [NaN, NaN, NaN];
     this.horizon(ctx, w, h, rollDeg, pitchDeg);

@@ -116,22 +116,29 @@ const telemetry = new Telemetry(
   (status) => setChip("ws-status", status, status === "live" ? "ok" : status === "lost" ? "bad" : "warn"),
 );
 
-// The HUD follows every message; tables, plots and the map are read by eye, 10 Hz is plenty,
-// and redrawing them less leaves the CPU to the daemon when both share a laptop.
-const SLOW_PERIOD_MS = 100;
-let lastSlow = 0;
+// Redraw rates are what an eye needs, not what the telemetry offers: the console often shares a
+// laptop's CPU with the daemon, and a software-rendered page is not free.
+const HUD_PERIOD_MS = 66;   // ~15 Hz
+const TEXT_PERIOD_MS = 100; // 10 Hz: status, table, map
+const PLOT_PERIOD_MS = 200; // 5 Hz: 30 s plots
+const last = { hud: 0, text: 0, plot: 0 };
+
+function due(name, period, now) {
+  if (now - last[name] < period) return false;
+  last[name] = now;
+  return true;
+}
 
 function frame(now) {
   if (dirty && latest) {
-    dirty = false;
     try {
-      hud.draw(latest);
-      if (now - lastSlow >= SLOW_PERIOD_MS) {
-        lastSlow = now;
+      if (due("hud", HUD_PERIOD_MS, now)) hud.draw(latest);
+      if (due("text", TEXT_PERIOD_MS, now)) {
+        dirty = false;
         render(latest);
-        plots.draw();
         map.draw();
       }
+      if (due("plot", PLOT_PERIOD_MS, now)) plots.draw();
     } catch (error) {
       console.error("render:", error);
     }
