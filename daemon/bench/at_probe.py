@@ -1,11 +1,12 @@
 """A UDP tap on the AT channel, in its own process: when did the emergency bit hit the wire?
 
-The flight daemon sends its AT commands to the probe, which timestamps
-every datagram on arrival (``time.monotonic``, the same system-wide clock
-the daemon uses), forwards it unchanged to the drone or simulator, and
-reports the arrival time of each datagram whose REF carries the emergency
-bit. Running in a separate process means the measurement does not depend on
-the daemon's own event loop being responsive — the very thing measured.
+The flight daemon sends its AT commands to the probe, which forwards each
+datagram unchanged to the drone or simulator and reports the arrival time
+of each one whose REF carries the emergency bit. The arrival time is the
+kernel's receive timestamp (``SO_TIMESTAMPNS``), converted to the
+system-wide monotonic clock the daemon uses, so neither the daemon's loop
+nor the probe's own scheduling delays the measurement; running in a
+separate process keeps it independent of the loop being measured.
 """
 
 from __future__ import annotations
@@ -15,14 +16,26 @@ import multiprocessing.connection
 import re
 import select
 import socket
+import struct
 import time
 
 EMERGENCY_BIT = 0x100
+_SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)  # Linux
 _REF = re.compile(rb"AT\*REF=(\d+),(-?\d+)")
+
+
+def _kernel_arrival(ancdata: list) -> float | None:
+    """The kernel receive time of a datagram on the monotonic clock (None if the kernel gave none)."""
+    for level, kind, data in ancdata:
+        if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= 16:
+            seconds, nanoseconds = struct.unpack_from("qq", data)
+            return seconds + nanoseconds * 1e-9 - (time.time() - time.monotonic())
+    return None
 
 
 def _probe_main(listen: socket.socket, forward_to: tuple[str, int], report: mp.connection.Connection, stop: mp.connection.Connection) -> None:
     out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listen.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
     try:
         while True:
             ready, _, _ = select.select([listen, stop], [], [], 0.5)
@@ -30,8 +43,8 @@ def _probe_main(listen: socket.socket, forward_to: tuple[str, int], report: mp.c
                 return
             if listen not in ready:
                 continue
-            data, _addr = listen.recvfrom(65536)
-            arrived = time.monotonic()
+            data, ancdata, _flags, _addr = listen.recvmsg(65536, socket.CMSG_SPACE(16))
+            arrived = _kernel_arrival(ancdata) or time.monotonic()
             out.sendto(data, forward_to)
             for match in _REF.finditer(data):
                 if int(match.group(2)) & EMERGENCY_BIT:
