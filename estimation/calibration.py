@@ -161,6 +161,7 @@ class CalibrationResult:
     cy: float
     distortion: tuple[float, ...]  # OpenCV order k1, k2, p1, p2, k3
     rms_px: float  # RMS reprojection error over every corner of every view kept
+    std_px: tuple[float, float, float, float]  # 1-sigma of fx, fy, cx, cy from the solver's covariance
     per_view_rms_px: tuple[float, ...]
     views_used: int
     views_rejected: int
@@ -171,14 +172,15 @@ def _solve(board: BoardSpec, views: list[np.ndarray], size: tuple[int, int], fla
     objects = [board.object_points()] * len(views)
     images = [v.reshape(-1, 1, 2).astype(np.float32) for v in views]
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-10)
-    _, k, d, rvecs, tvecs = cv2.calibrateCamera(objects, images, size, None, None, flags=flags, criteria=criteria)
+    _, k, d, rvecs, tvecs, std_intrinsics, _, _ = cv2.calibrateCameraExtended(
+        objects, images, size, None, None, flags=flags, criteria=criteria)
     errors = []
     for obj, img, r, t in zip(objects, images, rvecs, tvecs):
         projected, _ = cv2.projectPoints(obj, r, t, k, d)
         errors.append(float(np.sqrt(np.mean(np.sum((projected.reshape(-1, 2) - img.reshape(-1, 2)) ** 2, axis=1)))))
     all_sq = sum(e * e * board.corner_count for e in errors)
     rms = math.sqrt(all_sq / (board.corner_count * len(views)))
-    return k, d.ravel(), rms, errors
+    return k, d.ravel(), rms, errors, std_intrinsics.ravel()
 
 
 def calibrate(
@@ -207,13 +209,13 @@ def calibrate(
             f"only {len(views)} usable view(s) of the board, need at least {min_views}: add images with the board "
             f"at other positions and tilted 20-45° towards each side" + (f"; {where}" if where else ""))
     flags = 0
-    k, d, rms, errors = _solve(board, views, (width, height), flags)
+    k, d, rms, errors, std = _solve(board, views, (width, height), flags)
     rejected = 0
     median = float(np.median(errors))
     keep = [v for v, e in zip(views, errors) if e <= max(outlier_factor * median, 0.5)]
     if len(keep) < len(views) and len(keep) >= min_views:
         rejected = len(views) - len(keep)
-        k, d, rms, errors = _solve(board, keep, (width, height), flags)
+        k, d, rms, errors, std = _solve(board, keep, (width, height), flags)
     if not (np.all(np.isfinite(k)) and np.all(np.isfinite(d))) or k[0, 0] <= 0 or k[1, 1] <= 0:
         raise CalibrationError("the solver diverged: the views are too similar; tilt the board more between views")
     final_coverage = coverage.as_grid() if coverage is not None else [[0] * 3] * 3
@@ -221,7 +223,7 @@ def calibrate(
         width=width, height=height,
         fx=float(k[0, 0]), fy=float(k[1, 1]), cx=float(k[0, 2]), cy=float(k[1, 2]),
         distortion=tuple(float(c) for c in d[:5]),
-        rms_px=float(rms), per_view_rms_px=tuple(errors),
+        rms_px=float(rms), std_px=tuple(float(v) for v in std[:4]), per_view_rms_px=tuple(errors),
         views_used=len(views) - rejected, views_rejected=rejected,
         coverage=tuple(tuple(row) for row in final_coverage),
     )

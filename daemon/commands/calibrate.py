@@ -144,7 +144,8 @@ def run(args: argparse.Namespace) -> int:
     summary = _summary(result, args.profile, seen, found, collector.coverage.missing())
     print(f"reprojection error {result.rms_px:.3f} px RMS over {result.views_used} views"
           f"{f' ({result.views_rejected} outlier view(s) dropped)' if result.views_rejected else ''}; "
-          f"fx={result.fx:.2f} fy={result.fy:.2f} cx={result.cx:.2f} cy={result.cy:.2f} "
+          f"fx={result.fx:.2f}±{result.std_px[0]:.2f} fy={result.fy:.2f}±{result.std_px[1]:.2f} "
+          f"cx={result.cx:.2f}±{result.std_px[2]:.2f} cy={result.cy:.2f}±{result.std_px[3]:.2f} px "
           f"k=({', '.join(f'{c:.5f}' for c in result.distortion)})", file=log)
     if collector.coverage.missing():
         print(f"warning: {collector.coverage.report()}; distortion there is extrapolated", file=log)
@@ -172,5 +173,6 @@ def _summary(result: CalibrationResult, profile: str, seen: int, found: int, mis
         "width": result.width, "height": result.height,
         "fx": result.fx, "fy": result.fy, "cx": result.cx, "cy": result.cy,
         "distortion": list(result.distortion), "rms_px": result.rms_px,
+        "std_px": dict(zip(("fx", "fy", "cx", "cy"), result.std_px)),
         "coverage": [list(r) for r in result.coverage], "coverage_missing": missing,
     }

@@ -55,11 +55,14 @@ def test_calibrate_command_recovers_the_camera_and_writes_the_profile(board_imag
     captured = capsys.readouterr()
     assert status == 0, captured.err
     result = json.loads(captured.out)
-    print(f"calibration: fx {result['fx']:.2f} fy {result['fy']:.2f} cx {result['cx']:.2f} cy {result['cy']:.2f} "
-          f"rms {result['rms_px']:.3f} px over {result['views_used']} views")
+    with capsys.disabled():
+        print(f"\ncalibration: fx {result['fx']:.2f} fy {result['fy']:.2f} cx {result['cx']:.2f} cy {result['cy']:.2f} "
+              f"(truth {TRUE_CAMERA.fx} {TRUE_CAMERA.fy} {TRUE_CAMERA.cx} {TRUE_CAMERA.cy}), "
+              f"rms {result['rms_px']:.3f} px over {result['views_used']} views")
     for key in ("fx", "fy", "cx", "cy"):
         truth = getattr(TRUE_CAMERA, key)
         assert abs(result[key] - truth) <= 0.01 * truth, f"{key}: {result[key]:.2f} vs {truth}"
+        assert 0 < result["std_px"][key] < 0.01 * truth, "every estimate carries its uncertainty"
     assert result["rms_px"] < 0.5
     assert result["coverage_missing"] == []
     assert "reprojection error" in captured.err and "[16]" in captured.err  # progress per picture
