@@ -119,11 +119,13 @@ async def external_velocity(request: Request, body: VelocityCommand) -> CommandA
     return _accepted(request, "external/velocity")
 
 
-@router.get("/recording", summary="download the flight recording (MCAP)", responses={200: {"content": {"application/octet-stream": {}}}, 404: {"model": ErrorBody}})
+@router.get("/recording", summary="download the flight recording (MCAP)", responses={200: {"content": {"application/octet-stream": {}}}, 404: {"model": ErrorBody}, 409: {"model": ErrorBody}})
 async def recording(request: Request):  # noqa: ANN201 - a file or a JSON error
     path = console(request).daemon.recording_path()
     if path is None or not path.is_file():
         return error_response(404, "no recording", "the daemon is not recording (or the file is gone)")
+    if path.stat().st_size == 0:
+        return error_response(409, "recording not written yet", "the recorder has not flushed its first chunk; try again in a few seconds")
     return FileResponse(path, media_type="application/octet-stream", filename=path.name)
 
 

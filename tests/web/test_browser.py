@@ -127,7 +127,11 @@ async def test_console_loads_with_live_video_and_telemetry(page, product, settin
     await page.wait_for_function("document.querySelector('#rec-chip').classList.contains('active')", timeout=10000)
     href = await page.get_attribute("#recording", "href")
     async with httpx.AsyncClient(base_url=product.url, timeout=10) as client:
-        download = await client.get(href)
+        for _ in range(40):  # the recorder writes in chunks; until the first one the console says so (409)
+            download = await client.get(href)
+            if download.status_code != 409:
+                break
+            await asyncio.sleep(0.5)
     assert download.status_code == 200 and download.content.startswith(b"\x89MCAP"), (download.status_code, download.content[:16])
     assert not page.errors, page.errors
 
