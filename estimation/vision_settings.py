@@ -61,7 +61,6 @@ class DefaultVisionSettings(BaseModel):
     edge_outlier_px: float = Field(1.5, gt=0, description="edge points farther than this from the fitted disc are dropped")
     corner_window_px: int = Field(3, ge=1, description="cornerSubPix half window")
     corner_outlier_px: float = Field(2.0, gt=0, description="RANSAC inlier threshold for point features")
-    ransac_iterations: int = Field(40, ge=1)
     attitude_sigma_deg: float = Field(0.5, gt=0, description="navdata roll/pitch noise, weighs the tilt prior")
     free_tilt_sigma_deg: float = Field(30.0, gt=0, description="tilt prior when no navdata attitude is given")
     edge_sigma_px: float = Field(0.15, gt=0, description="noise of one sub-pixel edge point")
