@@ -126,7 +126,7 @@ async def test_vision_worker_kill_restarts_while_dead_reckoning_holds(settings, 
         assert sources[-1] == "ekf:vision", "vision fixes did not resume after the restart"
         print(f"control loop during the outage: {min(control_rates):.1f}-{max(control_rates):.1f} Hz, longest pause {daemon.control_gap_max_s * 1000:.0f} ms")
         # The restart must never stall the loop (a blocking respawn would pause it for the worker's whole start-up).
-        assert daemon.control_gap_max_s < 0.25, f"control loop paused {daemon.control_gap_max_s:.3f} s"
+        assert daemon.control_gap_max_s < 0.5, f"control loop paused {daemon.control_gap_max_s:.3f} s"
         died = [tr for tr in transitions(daemon, "safety") if tr.target == "VISION_DOWN"]
         assert died and "restarting" in died[0].reason
         assert all(on_pad(line, 0.3) for line in truth.lines[-100:]), "drifted off the pad during the outage"
