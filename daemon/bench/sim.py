@@ -43,24 +43,25 @@ def run(args: argparse.Namespace) -> dict:
     camera = sim.camera
     encoder = PaveEncoder(camera.width, camera.height, video.fps, max(1, round(video.fps * video.idr_interval_s)), video.crf, video.preset)
     rng = np.random.default_rng(1)
-    render_s, encode_s, total_s, sizes = [], [], [], []
+    render_s, encode_s, total_s, cpu_s, sizes = [], [], [], [], []
     for i in range(args.frames):
         f = i / max(1, args.frames - 1)
         height = 10.0 * (1 - f) + 0.3 * f
         position = np.array([0.3 * math.sin(3 * f), -0.2 * math.cos(2 * f), height])
         r_lb = body_to_pad(0.08 * math.sin(7 * f), 0.06 * math.cos(5 * f), 2.0 * f)
         # Best of a few renders of the same pose: other processes on a shared machine only ever add time.
-        best = math.inf
+        best = best_cpu = math.inf
         for _ in range(args.repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             image = scene.render(camera, position, r_lb, time_s=i / video.fps, rng=rng)
-            best = min(best, time.perf_counter() - t0)
-        t1 = time.perf_counter()
+            best, best_cpu = min(best, time.perf_counter() - t0), min(best_cpu, time.process_time() - c0)
+        t1, c1 = time.perf_counter(), time.process_time()
         packets = encoder.encode(image, i, int(1000 * i / video.fps))
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         render_s.append(best)
         encode_s.append(t2 - t1)
         total_s.append(best + t2 - t1)
+        cpu_s.append(best_cpu + c2 - c1)
         sizes.append(sum(len(p) for p in packets))
     encoder.close()
     return {
@@ -71,6 +72,9 @@ def run(args: argparse.Namespace) -> dict:
         "render_encode_ms": _ms(total_s),
         "render_encode_p90_ms": round(float(np.percentile(total_s, 90)) * 1000.0, 3),
         "target_ms": 10.0,
+        # CPU time of all threads per render + encode: the share of the machine the video costs (coarse: the
+        # process clock ticks in milliseconds), less sensitive than wall time to what else loads the machine.
+        "render_encode_cpu_ms": _ms(cpu_s),
         "mean_bytes_per_frame": round(float(np.mean(sizes))),
         "load_average_1min": round(os.getloadavg()[0], 2),
         "speedup_navdata_only": _speedup(settings, args, with_video=False),
