@@ -48,19 +48,31 @@ def format_value(value: TomlValue) -> str:
 
 
 def _split_header(name: str) -> tuple[str, ...]:
-    """``cameras."my cam"`` / ``cameras.sim`` → ("cameras", "my cam") / ("cameras", "sim")."""
-    parts, current, quoted, i = [], "", False, 0
-    while i < len(name):
-        ch = name[i]
-        if ch == '"':
-            quoted = not quoted
-        elif ch == "." and not quoted:
-            parts.append(current.strip())
+    """``cameras."my cam"`` / ``cameras.sim`` → ("cameras", "my cam") / ("cameras", "sim").
+
+    Whitespace around dots is insignificant, inside quotes it is part of the key.
+    """
+    parts: list[str] = []
+    current, quoted, escaped = "", False, False
+    for ch in name:
+        if quoted:
+            if escaped:
+                current += ch
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                quoted = False
+            else:
+                current += ch
+        elif ch == '"':
+            quoted = True
+        elif ch == ".":
+            parts.append(current)
             current = ""
-        else:
+        elif not ch.isspace():
             current += ch
-        i += 1
-    parts.append(current.strip())
+    parts.append(current)
     return tuple(parts)
 
 

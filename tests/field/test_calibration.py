@@ -241,3 +241,23 @@ def test_a_raw_pave_recording_calibrates_through_the_drivers_decoder(tmp_path, c
     assert "stream.pave#" in captured.err and result["views_used"] >= 8
     assert abs(result["fx"] / TRUE_CAMERA.fx - 1) < 0.01 and result["rms_px"] < 0.5
     assert config_copy.read_text() == (REPO / "config.toml").read_text(), "--dry-run writes nothing"
+
+
+from hypothesis import given, settings as hsettings, strategies as st  # noqa: E402
+
+from estimation.undistort import distort_points  # noqa: E402
+
+
+@hsettings(max_examples=200, deadline=None)
+@given(angle=st.floats(0, 2 * math.pi), fraction=st.floats(0, 1), k1=st.floats(-0.35, 0.1), k2=st.floats(-0.05, 0.12),
+       p1=st.floats(-0.003, 0.003), p2=st.floats(-0.003, 0.003))
+def test_undistort_inverts_distort_wherever_the_lens_is_one_to_one(angle, fraction, k1, k2, p1, p2):
+    camera = TRUE_CAMERA.model_copy(update={"distortion": (k1, k2, p1, p2, 0.0)})
+    # Radial distortion r(1 + k1 r² + k2 r⁴) folds back beyond its first turning point; a real lens
+    # profile is only used inside it (and inside the image diagonal).
+    radii = np.linspace(0.0, 1.2, 2401)
+    slope = 1 + 3 * k1 * radii ** 2 + 5 * k2 * radii ** 4
+    limit = radii[np.argmax(slope < 0.3)] if np.any(slope < 0.3) else radii[-1]
+    r = fraction * limit
+    ideal = np.array([camera.cx + camera.fx * r * math.cos(angle), camera.cy + camera.fy * r * math.sin(angle)])
+    assert np.allclose(undistort_points(distort_points(ideal, camera), camera), ideal, atol=1e-3)

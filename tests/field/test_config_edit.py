@@ -55,3 +55,28 @@ def test_invalid_result_is_refused_and_the_file_is_untouched(tmp_path):
     assert path.read_text() == before
     write_table(path, ("cameras", "sim"), {"fx": 400.0})
     assert load_settings(path).camera("sim").fx == 400.0
+
+
+from hypothesis import assume, given, settings as hsettings, strategies as st  # noqa: E402
+
+toml_scalars = st.one_of(
+    st.integers(min_value=-2**62, max_value=2**62),
+    st.floats(allow_nan=False, allow_infinity=False, width=64),
+    st.booleans(),
+    st.text(alphabet=st.characters(blacklist_categories=("Cs", "Cc")), max_size=20),
+)
+toml_values = st.one_of(toml_scalars, st.lists(st.floats(allow_nan=False, allow_infinity=False), max_size=6),
+                        st.dictionaries(st.from_regex(r"[a-z][a-z0-9_]{0,8}", fullmatch=True), toml_scalars, max_size=3))
+keys = st.from_regex(r"[a-z][a-z0-9_-]{0,10}", fullmatch=True)
+
+
+@hsettings(max_examples=150, deadline=None)
+@given(name=st.from_regex(r"[A-Za-z0-9_ -]{1,12}", fullmatch=True), values=st.dictionaries(keys, toml_values, min_size=1, max_size=5))
+def test_any_values_round_trip_and_leave_the_rest_alone(name, values):
+    assume(name not in ("x", "y"))  # [a.x] cannot exist beside the value a.x; TOML itself forbids it
+    out = set_table(SAMPLE, ("a", name), values)
+    data = tomllib.loads(out)
+    assert data["a"][name] == values
+    assert data["a"]["x"] == 1 and data["a"]["b"]["z"] == 2 and data["c"]["w"] == 3
+    again = set_table(out, ("a", name), values)  # editing an existing table in place is idempotent
+    assert tomllib.loads(again) == data
