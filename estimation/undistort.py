@@ -22,13 +22,13 @@ def has_distortion(camera: CameraModel) -> bool:
     return any(abs(c) > 0.0 for c in camera.distortion)
 
 
-def undistort_points(points_px: np.ndarray, camera: CameraModel, iterations: int = 20) -> np.ndarray:
+def undistort_points(points_px: np.ndarray, camera: CameraModel, iterations: int = 40) -> np.ndarray:
     """Map distorted pixels to where an ideal pinhole with the same K would see them.
 
     ``points_px`` is any array whose last axis is (u, v); the result has the
     same shape, float64. ``iterations`` bounds OpenCV's fixed-point inversion
-    of the distortion polynomial (its default of 5 leaves ~0.1 px at the
-    corners of a wide lens; 20 converges to well under 0.01 px).
+    of the distortion polynomial (its default of 5 leaves up to 0.7 px in the
+    corners of a wide barrel lens; 40 converges to well under 0.001 px).
     """
     points = np.asarray(points_px, dtype=np.float64)
     if points.shape[-1] != 2:

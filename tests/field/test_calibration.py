@@ -243,7 +243,7 @@ def test_a_raw_pave_recording_calibrates_through_the_drivers_decoder(tmp_path, c
     assert config_copy.read_text() == (REPO / "config.toml").read_text(), "--dry-run writes nothing"
 
 
-from hypothesis import given, settings as hsettings, strategies as st  # noqa: E402
+from hypothesis import assume, given, settings as hsettings, strategies as st  # noqa: E402
 
 from estimation.undistort import distort_points  # noqa: E402
 
@@ -260,4 +260,6 @@ def test_undistort_inverts_distort_wherever_the_lens_is_one_to_one(angle, fracti
     limit = radii[np.argmax(slope < 0.3)] if np.any(slope < 0.3) else radii[-1]
     r = fraction * limit
     ideal = np.array([camera.cx + camera.fx * r * math.cos(angle), camera.cy + camera.fy * r * math.sin(angle)])
-    assert np.allclose(undistort_points(distort_points(ideal, camera), camera), ideal, atol=1e-3)
+    seen = distort_points(ideal, camera)
+    assume(0 <= seen[0] <= camera.width and 0 <= seen[1] <= camera.height)  # a pixel the camera records
+    assert np.allclose(undistort_points(seen, camera), ideal, atol=1e-3)
