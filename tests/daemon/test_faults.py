@@ -70,7 +70,8 @@ async def test_low_battery_lands_and_refuses_take_off(settings, tmp_path) -> Non
 
 
 async def test_video_dropout_mid_descent_goes_around_never_lands_blind(settings, tmp_path) -> None:
-    scenario = """
+    dropout_s = 20.0  # simulated time; the landing is started so that it is mid-descent by then
+    scenario = f"""
 name = "dropout-mid-descent"
 [start]
 position = [0.0, 0.0, 3.0]
@@ -79,20 +80,24 @@ flying = true
 "control:altitude_max" = "10000"
 [[events]]
 kind = "video_dropout"
-start_s = 9.0
+start_s = {dropout_s}
 duration_s = 30.0
 """
     async with flight(settings, scenario, tmp_path) as (daemon, sim, truth):
-        await wait_until(lambda: daemon.core.fused_estimate(daemon._now()) is not None and daemon.snapshot().fused.source.endswith("vision"), 30, "vision fixes")
+        await wait_until(lambda: daemon.snapshot().fused is not None and daemon.snapshot().fused.source.endswith("vision"), 30, "vision fixes")
+        await daemon.set_setpoint(SetPoint(x=0.0, y=0.0, z=3.0))
+        await wait_until(lambda: truth.latest["height_above_surface"] > 2.8, 20, "3 m over the pad")
+        # ~1 s to centre, then 0.35 m/s down: 4.5 s before the dropout puts it about half-way down.
+        await wait_until(lambda: sim_time(truth) >= dropout_s - 4.5, 30, "the moment to start the landing")
         await daemon.start_landing(LandingRequest(planner="autonomous"))
-        await wait_until(lambda: sim_time(truth) >= 9.0, 30, "the dropout")
+        await wait_until(lambda: sim_time(truth) >= dropout_s, 10, "the dropout")
         phase_at_dropout = daemon.core.phase
         height_at_dropout = truth.latest["height_above_surface"]
         dropout_t = daemon._now()
         print(f"dropout starts in {phase_at_dropout} at {height_at_dropout:.2f} m")
         assert phase_at_dropout in ("HORIZONTAL_APPROACH", "DESCEND", "GO_AROUND"), f"the dropout should come during the landing, came in {phase_at_dropout}"
-        await wait_until(lambda: sim_time(truth) >= 16.0, 20, "7 s of dropout")
-        during = truth.between(9.0, 16.0)
+        await wait_until(lambda: sim_time(truth) >= dropout_s + 7.0, 20, "7 s of dropout")
+        during = truth.between(dropout_s, dropout_s + 7.0)
         assert during, "no truth during the dropout"
         lowest = min(line["height_above_surface"] for line in during)
         assert all(line["ctrl_state"] not in ("LANDING", "LANDED") for line in during), "landed without seeing the pad"
