@@ -69,8 +69,10 @@ class Sensors:
         yaw = wrap_angle(state.yaw + self.yaw_drift + s.attitude_noise_deg * _DEG * n[3])
         relative = state.velocity - surface.velocity
         v_heading = rot_z(state.yaw)[:2, :2].T @ relative[:2]
-        vx = v_heading[0] + self.velocity_bias[0] + s.velocity_noise * n[4]
-        vy = v_heading[1] + self.velocity_bias[1] + s.velocity_noise * n[5]
+        # Optical flow gets worse with height: the surface texture it tracks shrinks in the image.
+        flow_noise = s.velocity_noise * (1.0 + s.velocity_noise_growth * max(0.0, surface.height - 1.0))
+        vx = v_heading[0] + self.velocity_bias[0] + flow_noise * n[4]
+        vy = v_heading[1] + self.velocity_bias[1] + flow_noise * n[5]
         vz = float(state.velocity[2]) + s.velocity_noise * n[6]
         if self.baro_reference is None or not state.flying:
             self.baro_reference = deck_z  # the barometer is zeroed where it stands
@@ -78,7 +80,8 @@ class Sensors:
         if deaf:
             altitude = float(state.position[2]) - self.baro_reference + s.baro_noise * n[7]
         else:
-            altitude = max(0.0, surface.height - self.rest_height + s.altitude_noise * n[7])
+            echo_noise = s.altitude_noise if surface.kind == "deck" else s.sea_altitude_noise  # waves scatter the echo
+            altitude = max(0.0, surface.height - self.rest_height + echo_noise * n[7])
         # Specific force (what an accelerometer measures), in the body frame.
         specific = state.rotation.T @ (state.acceleration + np.array([0.0, 0.0, GRAVITY]))
         accel = specific / GRAVITY * 1000.0 + self.accel_bias + s.accel_noise_mg * n[8:11]

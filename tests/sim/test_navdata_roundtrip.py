@@ -19,6 +19,7 @@ def quiet_settings(settings):
     sensors = settings.sim.sensors.model_copy(update={
         "attitude_noise_deg": 0.0, "attitude_bias_deg": 0.0, "yaw_drift_deg_per_min": 0.0, "velocity_noise": 0.0,
         "velocity_bias": 0.0, "accel_bias_mg": 0.0, "accel_noise_mg": 0.0, "gyro_noise_deg_s": 0.0, "altitude_noise": 0.0,
+        "sea_altitude_noise": 0.0,
     })
     return settings.model_copy(update={"sim": settings.sim.model_copy(update={"sensors": sensors})})
 
