@@ -32,8 +32,9 @@ from daemon.interface import CommandRejected, Mode, SetPointOutOfRange
 from daemon.settings import Settings
 from drivers.ardrone2.navdata import CtrlState, DroneState, Navdata
 from estimation.baseline import BaselineEstimator
+from estimation.dead_reckoning import DeadReckoning
 from estimation.ekf import PadEkf
-from estimation.frames import wrap_angle
+from estimation.frames import rot_z, wrap_angle
 from estimation.fused import EstimateSource, FusedEstimate, InertialSample, VisionFix
 from estimation.vision_types import PoseEstimate, VisionResult
 
@@ -101,6 +102,8 @@ class FlightCore:
         self.estimator = estimator
         self.ekf = PadEkf(settings.ekf)
         self.baseline = BaselineEstimator(settings.filter)
+        # Dead reckoning in a local frame anchored where a search began, for searching before the pad was ever seen.
+        self._search_dr = DeadReckoning(settings.filter.dead_reckoning)
         self.controller = PositionController(settings.control)  # thesis Table 4.2
         self.landing_controller = PositionController(settings.control.autonomous)
         self.mode: Mode = Mode.MANUAL
@@ -157,6 +160,7 @@ class FlightCore:
         standstill = self._ctrl_state == CtrlState.LANDED
         self.ekf.on_navdata(sample)
         self.baseline.on_navdata(sample, standstill=standstill)
+        self._search_dr.update(sample)
 
     def on_vision(self, result: VisionResult, t: float) -> None:
         """Feed one vision result that arrived at ``t``.
@@ -212,6 +216,7 @@ class FlightCore:
             raise CommandRejected(f"unknown planner {planner!r}; use 'autonomous' or 'thesis'")
         self._planner_seen = 0
         self._land_sent = False
+        self._search_dr = DeadReckoning(self.settings.filter.dead_reckoning)  # a new search starts from here
         self.controller.reset()
         self.landing_controller.reset()
         self._set_mode(t, Mode.AUTOLAND, f"{planner} landing started")
@@ -417,11 +422,33 @@ class FlightCore:
         assert self.planner is not None
         if isinstance(self.planner, AutonomousLanding):
             nav_landed = self._ctrl_state == CtrlState.LANDED
-            guidance = self.planner.step(t, estimate, LandingInputs(battery_percent=self._battery, landed=nav_landed, altitude=self._nav.altitude if self._nav else None))
+            local = self._search_estimate(t) if estimate is None else None
+            inputs = LandingInputs(battery_percent=self._battery, landed=nav_landed, altitude=self._nav.altitude if self._nav else None, local=local)
+            guidance = self.planner.step(t, estimate, inputs)
+            if guidance.local:
+                self._collect_planner_transitions()
+                return self._follow(t, guidance, local)
         else:
             guidance = self.planner.step(t, estimate)
         self._collect_planner_transitions()
         return self._follow(t, guidance, estimate)
+
+    def _search_estimate(self, t: float) -> FusedEstimate | None:
+        """Dead reckoning from where the search began (x along the nose then), until the pad is first seen."""
+        if self._nav is None:
+            return None
+        if not self._search_dr.initialised:
+            self._search_dr.fix(self._nav.t, np.array([0.0, 0.0, self._nav.altitude or 0.0]), 0.0)
+        state = self._search_dr.state()
+        if state is None:
+            return None
+        velocity = rot_z(state.yaw) @ self._search_dr.corrected_velocity(self._nav.velocity)
+        position = state.position.copy()
+        if self._nav.altitude is not None:
+            position[2] = self._nav.altitude  # the ultrasound is a direct height over the surface
+        drift = (self.settings.filter.drift_std_per_s * state.since_fix_s) ** 2
+        covariance = np.diag([drift, drift, 0.05**2, 0.1**2, 0.1**2, 0.1**2, 0.1**2])
+        return FusedEstimate(t, position, velocity, state.yaw, covariance, EstimateSource.DEAD_RECKONING, math.inf)
 
     def _follow(self, t: float, guidance: Guidance, estimate: FusedEstimate | None) -> tuple[Move | None, str, bool]:
         if guidance.kind is GuidanceKind.LAND:

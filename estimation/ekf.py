@@ -61,7 +61,12 @@ class EkfSettings(BaseModel):
     navdata_gate: float = Field(30.0, gt=0, description="Mahalanobis² gate for navdata velocity and altitude")
     reinit_after_rejects: int = Field(5, ge=1, description="consecutive rejected, mutually consistent fixes that restart the filter on vision")
     reinit_after_s: float = Field(1.0, gt=0, description="...and they must span at least this long (a false detection seldom persists)")
+    init_fixes: int = Field(3, ge=1, description="consecutive consistent fixes needed to start (or restart) the filter")
+    init_window_s: float = Field(0.5, gt=0, description="s within which those fixes must fall")
     reinit_spread: float = Field(0.15, gt=0, description="m; rejected fixes count as consistent when within this of each other")
+    vision_min_height: float = Field(
+        0.0, ge=0, description="m; below this ultrasound height fixes are ignored (the camera sees only part of the pad; dead reckoning bridges the last decimetres)"
+    )
     max_fix_std: float = Field(0.5, gt=0, description="m; fixes whose own stated std exceeds this carry no usable information and are dropped")
     altitude_check: float = Field(0.15, gt=0, description="m; a fix whose height disagrees with the ultrasound by more (plus 10 %) is dropped")
     vision_timeout_s: float = Field(0.5, gt=0, description="after this without a fix the source reads dead reckoning")
@@ -110,6 +115,7 @@ class PadEkf:
         self._last_vision_t = -math.inf
         self._history: list[_Snapshot] = []
         self._rejected: list[VisionFix] = []
+        self._candidates: list[VisionFix] = []  # fixes seen before the filter started
         self._counts = dict(vision_applied=0, vision_rejected=0, vision_too_old=0, navdata_applied=0, navdata_rejected=0, reinitialised=0)
         self._altitude: tuple[float, float] | None = None  # (t, body height over the deck by ultrasound)
         self._latest_nav: InertialSample | None = None
@@ -153,6 +159,8 @@ class PadEkf:
         if float(np.max(stds)) > s.max_fix_std:
             return f"stated std {float(np.max(stds)):.2f} m above {s.max_fix_std} m"
         if self._altitude is not None and abs(self._altitude[0] - fix.t) < 0.2:
+            if self._altitude[1] < s.vision_min_height:
+                return f"below the vision floor ({self._altitude[1]:.2f} m < {s.vision_min_height} m by ultrasound)"
             height = float(fix.position[2])
             if abs(height - self._altitude[1]) > s.altitude_check + 0.1 * self._altitude[1]:
                 return f"height {height:.2f} m disagrees with the ultrasound's {self._altitude[1]:.2f} m"
@@ -164,7 +172,12 @@ class PadEkf:
             self._counts["vision_rejected"] += 1
             return False
         if self._x is None:
+            # Start only on a consistent cluster of fixes: one 180°-flipped or ghost solution must not seed the filter.
+            self._candidates = [f for f in self._candidates if fix.t - f.t <= self._s.init_window_s] + [fix]
+            if not _cluster(self._candidates[-self._s.init_fixes :], self._s.init_fixes, self._s.reinit_spread):
+                return False
             self._initialise(fix)
+            self._candidates.clear()
             self._push("vision", fix)
             return True
         if fix.t >= self._t:
@@ -382,8 +395,19 @@ class PadEkf:
         return False
 
     def _consistent_rejects(self) -> bool:
+        """Rejections persisted ``reinit_after_s`` without an accepted fix, and the latest ones agree with each other."""
         s = self._s
         if len(self._rejected) < s.reinit_after_rejects or self._rejected[-1].t - self._rejected[0].t < s.reinit_after_s:
             return False
-        positions = np.stack([np.asarray(f.position, dtype=float) for f in self._rejected])
-        return float(np.max(np.linalg.norm(positions - positions.mean(axis=0), axis=1))) <= s.reinit_spread
+        return _cluster(self._rejected[-s.init_fixes :], s.init_fixes, s.reinit_spread)
+
+
+def _cluster(fixes: list[VisionFix], needed: int, spread: float) -> bool:
+    """``needed`` fixes whose positions lie within ``spread`` of their mean and whose yaws (if any) agree."""
+    if len(fixes) < needed:
+        return False
+    positions = np.stack([np.asarray(f.position, dtype=float) for f in fixes])
+    if float(np.max(np.linalg.norm(positions - positions.mean(axis=0), axis=1))) > spread:
+        return False
+    yaws = [f.yaw for f in fixes if f.yaw is not None]
+    return all(abs(wrap_angle(y - yaws[-1])) <= 0.3 for y in yaws)

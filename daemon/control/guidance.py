@@ -20,6 +20,7 @@ class Guidance:
     kind: GuidanceKind
     setpoint: Setpoint | None = None
     move: Move | None = None
+    local: bool = False  # the set-point is in the search's dead-reckoned local frame, not the pad frame
 
     @classmethod
     def hover(cls) -> "Guidance":

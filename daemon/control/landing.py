@@ -56,6 +56,7 @@ class LandingInputs:
     battery_percent: float | None = None
     landed: bool = False  # the drone's own state says LANDED
     altitude: float | None = None  # body height over the surface by ultrasound (search climb, touchdown)
+    local: FusedEstimate | None = None  # dead reckoning from where the search began, while the pad was never seen
 
 
 class AutonomousLanding:
@@ -84,6 +85,7 @@ class AutonomousLanding:
         self._last_tick: float | None = None
         self._ramp_point: np.ndarray | None = None
         self._search_z: float | None = None
+        self._spiral_started: float | None = None
         self._ramp_t: float | None = None
         self._ramp_origin = np.zeros(3)
         self._ramp_velocity = np.zeros(3)
@@ -106,6 +108,7 @@ class AutonomousLanding:
         if phase is Phase.SEARCH:
             self._search_started = t
             self._search_z = None
+            self._spiral_started = None
         if phase is Phase.FINAL:
             self._final_entered = t
         if phase is Phase.HORIZONTAL_APPROACH:
@@ -223,21 +226,30 @@ class AutonomousLanding:
         if t - self._search_started > s.search_timeout_s:
             self._enter(t, Phase.FALLBACK, f"pad not found within {s.search_timeout_s:.0f} s of searching")
             return self._fallback(t, estimate, inputs)
-        if estimate is None:
+        local = estimate is None
+        reference = estimate if estimate is not None else inputs.local
+        if reference is None:
             climb = inputs.altitude is not None and inputs.altitude < s.search_height
             return Guidance.hover() if not climb else Guidance(GuidanceKind.MOVE, move=Move(0.0, 0.0, 0.5, 0.0))
-        # Archimedean spiral about the pad's estimated position: r = pitch · θ / 2π, constant path speed.
-        elapsed = t - self._search_started
+        if self._spiral_started is None:
+            self._spiral_started = t
+        if self._search_z is None:
+            self._search_z = max(s.search_height, float(reference.position[2]))
+        # Climb first (a wider view), then an Archimedean spiral r = pitch · θ / 2π at constant path speed
+        # about the pad's estimated position, or about where the search began when the pad was never seen.
+        if float(reference.position[2]) < self._search_z - 0.3:
+            self._spiral_started = t
+        elapsed = t - self._spiral_started
         theta = math.sqrt(4.0 * math.pi * s.search_spiral_speed * elapsed / s.search_spiral_pitch) if elapsed > 0 else 0.0
         radius = s.search_spiral_pitch * theta / (2.0 * math.pi)
         if radius > s.search_max_radius:
-            self._search_started = t
+            self._spiral_started = t
             radius = 0.0
-        x = float(self._search_centre[0]) + radius * math.cos(theta)
-        y = float(self._search_centre[1]) + radius * math.sin(theta)
-        if self._search_z is None:
-            self._search_z = max(s.search_height, float(estimate.position[2]))
-        return self._setpoint((x, y, self._search_z))
+        centre = np.zeros(2) if local else self._search_centre
+        x = float(centre[0]) + radius * math.cos(theta)
+        y = float(centre[1]) + radius * math.sin(theta)
+        self._last_setpoint = np.array([x, y, self._search_z])
+        return Guidance(GuidanceKind.SETPOINT, setpoint=Setpoint((x, y, self._search_z)), local=local)
 
     def _approach(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
@@ -317,13 +329,17 @@ class AutonomousLanding:
             height = None if estimate is None else float(estimate.position[2])
             if height is not None and inputs.altitude is not None:
                 height = min(height, inputs.altitude)  # the ultrasound is the better judge of the last centimetres
-            if height is None or height <= s.touchdown_height or t - self._committed_at >= s.final_descent_timeout_s:
+            offset = None if estimate is None else math.hypot(float(estimate.position[0]), float(estimate.position[1]))
+            low = height is not None and height <= s.touchdown_height
+            centred = offset is not None and offset <= s.touchdown_radius
+            if height is None or (low and centred) or t - self._committed_at >= s.final_descent_timeout_s:
                 self._land_at = t
-                why = "no estimate" if height is None else (f"height {height:.2f} m" if height <= s.touchdown_height else "final descent timed out")
+                why = "no estimate" if height is None else (f"height {height:.2f} m, centred {offset:.3f} m" if low and centred else "final descent timed out")
                 self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"touchdown: land command ({why})"))
                 return Guidance.land()
             dt = 0.0 if self._last_tick is None else max(0.0, min(t - self._last_tick, 0.2))
-            self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, 0.0)
+            # Down to just below the touchdown height, then hold there until centred (or the timeout).
+            self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, s.touchdown_height - 0.03)
             self._last_tick = t
             return self._setpoint((0.0, 0.0, self._touchdown_z), (0.0, 0.0, -s.final_descent_speed))
         if self.phase is not Phase.LANDED and self.phase is not Phase.ABORT:

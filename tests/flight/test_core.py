@@ -203,3 +203,27 @@ def test_tick_never_raises(settings):
     core.controller = None  # sabotage: the tick must still return an action
     a = core.tick(t)
     assert a.hover and "flight core error" in a.reasons[0]
+
+
+def test_search_before_the_pad_was_ever_seen_flies_a_dead_reckoned_spiral(settings):
+    core = FlightCore(settings)
+    t = 0.0
+    position = np.array([0.0, 0.0, 2.0])  # a crude drone in its own local frame (yaw 0)
+    moves = []
+    while t < 20.0:
+        v = np.zeros(3)
+        a = core.tick(t) if t > 0 else None
+        if t == 0.0:
+            core.on_navdata(nav(t, altitude=position[2] - 0.05), t)
+            core.start_landing("autonomous", t)
+            a = core.tick(t)
+        if a.move is not None:
+            v = np.array([a.move.pitch, -a.move.roll, a.move.gaz * 0.7])  # tilt fraction ≈ speed, gaz = vz
+            moves.append(a.move)
+        position = position + v / 30
+        t += 1 / 30
+        core.on_navdata(nav(t, v=tuple(v), altitude=position[2] - 0.05), t)
+    assert core.phase == "SEARCH"
+    assert position[2] > settings.landing.search_height - 0.3  # climbed for a wider view
+    assert np.hypot(*position[:2]) > 0.3  # and left the start to sweep the deck
+    assert any(abs(m.pitch) > 0.05 or abs(m.roll) > 0.05 for m in moves)

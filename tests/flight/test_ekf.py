@@ -129,3 +129,14 @@ def test_estimate_does_not_mutate_the_filter():
     ekf.estimate(9.0)
     b = ekf.estimate(4.5)
     assert np.array_equal(a.position, b.position) and np.array_equal(a.covariance, b.covariance)
+
+
+def test_a_single_flipped_first_fix_does_not_seed_the_filter():
+    ekf = PadEkf(EkfSettings())
+    cov = np.diag([0.04**2] * 3 + [0.01**2])
+    flipped = VisionFix(0.0, np.array([1.1, -1.8, 3.5]), 2.6, cov)  # the 180°-ambiguous solution
+    assert ekf.on_vision(flipped) is False and not ekf.initialised
+    for k in range(3):
+        ekf.on_vision(VisionFix(0.03 * (k + 1), np.array([1.1, 1.84, 3.5]), -1.6, cov))
+    assert ekf.initialised
+    assert ekf.estimate(0.1).position[1] == pytest.approx(1.84, abs=0.05)
