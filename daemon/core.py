@@ -197,6 +197,8 @@ class FlightCore:
             self._set_mode(t, Mode.MANUAL, "take-off after emergency")
         if self._battery is not None and self._battery < self.settings.safety.battery_land_percent:
             raise CommandRejected(f"battery {self._battery:.0f} % is below {self.settings.safety.battery_land_percent:.0f} %: no take-off")
+        if self.mode is Mode.AUTOLAND:
+            self._set_mode(t, Mode.MANUAL, "take-off ends the landing")  # a finished planner would land again
         self._land_sent = False
         self._pending["takeoff"] = "operator take-off"
 

@@ -227,3 +227,17 @@ def test_search_before_the_pad_was_ever_seen_flies_a_dead_reckoned_spiral(settin
     assert position[2] > settings.landing.search_height - 0.3  # climbed for a wider view
     assert np.hypot(*position[:2]) > 0.3  # and left the start to sweep the deck
     assert any(abs(m.pitch) > 0.05 or abs(m.roll) > 0.05 for m in moves)
+
+
+def test_takeoff_after_an_automated_landing_does_not_land_again(settings):
+    core, t = hovering_core(settings)
+    core.start_landing("thesis", t)
+    core.planner._done = True  # the planner has landed the drone
+    assert core.tick(t).land
+    core.on_navdata(nav(t, ctrl=CtrlState.LANDED), t)
+    core.takeoff(t)
+    assert core.mode is Mode.MANUAL
+    a = core.tick(t + 0.03)
+    assert a.takeoff and not a.land
+    core.on_navdata(nav(t + 0.5), t + 0.5)
+    assert not core.tick(t + 0.5).land
