@@ -156,6 +156,7 @@ class FlightDaemon(FlightDaemonApi):
         self._last_tick_t: float | None = None
         self.control_gap_max_s = 0.0  # longest pause between control ticks (reset by whoever watches it)
         self.command_errors = 0
+        self.input_errors: dict[str, int] = {}
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -261,7 +262,10 @@ class FlightDaemon(FlightDaemonApi):
             t = nav.received_at or self._now()
             self._nav = nav
             self.rates["navdata"].tick(t)
-            self.core.on_navdata(nav, t)
+            try:
+                self.core.on_navdata(nav, t)
+            except Exception as error:  # one bad packet must not end the stream (3 s of silence would land the drone)
+                self._input_error("navdata", error)
             if self.recorder is not None:
                 self.recorder.record(rec.NAVDATA_TOPIC, t, navdata_payload(nav))
 
@@ -304,7 +308,10 @@ class FlightDaemon(FlightDaemonApi):
                 if event.result is not None:
                     self._vision_result = event.result
                     self._vision_t = event.meta.capture_t
-                    self.core.on_vision(event.result, event.done_t)
+                    try:
+                        self.core.on_vision(event.result, event.done_t)
+                    except Exception as error:  # a malformed result is dropped, vision carries on
+                        self._input_error("vision", error)
                 if self.recorder is not None:
                     self.recorder.record(rec.VISION_TOPIC, event.meta.capture_t, vision_payload(event))
             elif isinstance(event, WorkerDied):
@@ -446,6 +453,13 @@ class FlightDaemon(FlightDaemonApi):
             await asyncio.sleep(max(delay, 0.0))
 
     # ------------------------------------------------------------------ bookkeeping
+
+    def _input_error(self, source: str, error: Exception) -> None:
+        """Count a rejected input; log the first of each kind and then every 100th, not every one."""
+        count = self.input_errors.get(source, 0) + 1
+        self.input_errors[source] = count
+        if count == 1 or count % 100 == 0:
+            self._event("safety", source.upper(), "INPUT_REJECTED", f"{source} input #{count} rejected: {type(error).__name__}: {error}")
 
     def _event(self, kind: str, source: str, target: str, reason: str) -> None:
         transition = Transition(t=self._now(), kind=kind if kind in ("mode", "planner", "safety") else "safety", source=source, target=target, reason=reason)
