@@ -368,8 +368,8 @@ class FlightCore:
         if why:
             reasons.append(why)
         self._warnings = tuple(warnings)
-        if not self.flying and not one_shot["takeoff"]:
-            move = None  # on the deck: PCMD would do nothing useful; keep the link alive with hover
+        if (not self.flying or self._land_sent) and not one_shot["takeoff"]:
+            move = None  # on the deck, or landing: PCMD would do nothing useful; keep the link alive with hover
         return Actions(takeoff=one_shot["takeoff"], land=one_shot["land"], move=move, hover=move is None, reasons=tuple(reasons))
 
     def _manual(self, t: float, warnings: list[str]) -> tuple[Move | None, str]:
