@@ -183,18 +183,18 @@ class FlightDaemon(FlightDaemonApi):
             await self._close_parts()
             raise
         spawn = self._spawn
-        spawn(self._navdata_loop(), "navdata")
-        spawn(self._video_loop(), "video")
-        spawn(self._vision_loop(), "vision")
-        spawn(self._control_loop(), "control")
-        spawn(self._link_loop(), "link")
-        spawn(self._telemetry_loop(), "telemetry")
+        spawn(self._navdata_loop, "navdata")
+        spawn(self._video_loop, "video")
+        spawn(self._vision_loop, "vision")
+        spawn(self._control_loop, "control")
+        spawn(self._link_loop, "link")
+        spawn(self._telemetry_loop, "telemetry")
         if self._use_gamepad:
             self.gamepad = Gamepad(self.settings.gamepad)
             self.gamepad.start()
-            spawn(self._gamepad_loop(), "gamepad")
+            spawn(self._gamepad_loop, "gamepad")
         if self.target.truth_port:
-            spawn(self._truth_loop(self.target.truth_port), "truth")
+            spawn(lambda: self._truth_loop(self.target.truth_port), "truth")
 
     async def _adopt_flying_drone(self) -> None:
         """Joining a drone that is already in the air: keep REF's take-off bit set, or it would land."""
@@ -203,21 +203,24 @@ class FlightDaemon(FlightDaemonApi):
             await self.drone.takeoff()
             self._event("mode", "CONNECTED", "FLYING", "joined a drone already flying: holding it in the air")
 
-    def _spawn(self, coroutine, name: str) -> None:  # noqa: ANN001
-        task = asyncio.create_task(self._guarded(coroutine, name), name=f"daemon-{name}")
+    def _spawn(self, make: Callable[[], Any], name: str) -> None:
+        task = asyncio.create_task(self._guarded(make, name), name=f"daemon-{name}")
         self._tasks.append(task)
 
-    async def _guarded(self, coroutine, name: str) -> None:  # noqa: ANN001
-        """A crashed coroutine is logged and reported, never silently gone."""
-        try:
-            await coroutine
-        except asyncio.CancelledError:
-            raise
-        except Exception as error:
-            log.exception("daemon coroutine %s crashed", name)
-            self._event("safety", name, "CRASHED", f"{name} coroutine crashed: {type(error).__name__}: {error}")
-            if name == "control" and self.drone is not None:
-                self.drone.hover()
+    async def _guarded(self, make: Callable[[], Any], name: str) -> None:
+        """Run a coroutine; if it crashes, report it and start it again (a dead control loop is no option)."""
+        while True:
+            try:
+                await make()
+                return  # the stream ended (e.g. the drone connection closed)
+            except asyncio.CancelledError:
+                raise
+            except Exception as error:
+                log.exception("daemon coroutine %s crashed; restarting it", name)
+                self._event("safety", name, "RESTARTED", f"{name} coroutine crashed and was restarted: {type(error).__name__}: {error}")
+                if name == "control" and self.drone is not None:
+                    self.drone.hover()
+                await asyncio.sleep(0.1)
 
     async def close(self) -> None:
         for task in self._tasks:
@@ -646,7 +649,7 @@ class FlightDaemon(FlightDaemonApi):
             if task.get_name() == "daemon-vision":
                 task.cancel()
         self._tasks = [t for t in self._tasks if t.get_name() != "daemon-vision"]
-        self._spawn(self._vision_loop(), "vision")
+        self._spawn(self._vision_loop, "vision")
         await old.close()
 
     async def external_velocity(self, command: VelocityCommand) -> None:
