@@ -305,20 +305,21 @@ def h_polygon(
     return HPolygon(poly[keep & ~convex], poly[keep & convex], (float(centroid[0]), float(centroid[1])), area, complete)
 
 
-def is_corner(gray: np.ndarray, points: np.ndarray, half_px: int, min_ratio: float = 0.15, min_gradient: float = 400.0) -> np.ndarray:
+def is_corner(gray: np.ndarray, points: np.ndarray, half_px: int, min_ratio: float = 0.15, min_gradient: float = 25.0) -> np.ndarray:
     """Whether each point has a corner around it: both eigenvalues of the local structure tensor large.
 
     ``cornerSubPix`` returns its start point unchanged on a flat patch or slides along an edge, so a
     refined point is only evidence when gradients in two directions surround it.
     """
-    out = np.zeros(len(points), bool)
+    if len(points) == 0:
+        return np.zeros(0, bool)
     size = (2 * half_px + 3, 2 * half_px + 3)
-    for k, (x, y) in enumerate(points):
-        patch = cv2.getRectSubPix(gray, size, (float(x), float(y))).astype(np.float32)
-        gx = cv2.Sobel(patch, cv2.CV_32F, 1, 0, ksize=3)[1:-1, 1:-1]
-        gy = cv2.Sobel(patch, cv2.CV_32F, 0, 1, ksize=3)[1:-1, 1:-1]
-        a, b, c = float((gx * gx).mean()), float((gx * gy).mean()), float((gy * gy).mean())
-        root = ((a - c) ** 2 / 4 + b * b) ** 0.5
-        high, low = (a + c) / 2 + root, (a + c) / 2 - root
-        out[k] = high > min_gradient and low > min_ratio * high
-    return out
+    patches = np.stack([cv2.getRectSubPix(gray, size, (float(x), float(y))) for x, y in points]).astype(np.float32)
+    gx = 0.5 * (patches[:, 1:-1, 2:] - patches[:, 1:-1, :-2])
+    gy = 0.5 * (patches[:, 2:, 1:-1] - patches[:, :-2, 1:-1])
+    a = (gx * gx).mean(axis=(1, 2))
+    b = (gx * gy).mean(axis=(1, 2))
+    c = (gy * gy).mean(axis=(1, 2))
+    root = np.sqrt((a - c) ** 2 / 4 + b * b)
+    high, low = (a + c) / 2 + root, (a + c) / 2 - root
+    return (high > min_gradient) & (low > min_ratio * high)

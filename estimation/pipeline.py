@@ -45,6 +45,7 @@ from estimation.pose import (
     body_pose_with_covariance,
     fit_circle,
     from_level_plane,
+    similarity_from_points,
     solve_similarity,
     to_level_plane,
 )
@@ -572,7 +573,7 @@ def _consistent(matched: tuple[np.ndarray, np.ndarray], sigma_limit: float) -> b
     if len(model) < 2:
         return False
     try:
-        sim = solve_similarity(model, w, 1.0, np.zeros((0, 2)), 1.0, 1.0)
+        sim = similarity_from_points(model, w)
     except PoseSolveError:
         return False
     rms = float(np.sqrt(np.mean(np.sum((sim.apply(model) - w) ** 2, axis=1))))
@@ -622,7 +623,7 @@ def _hypotheses_from_inner_corners(corners_px: np.ndarray, pad: PadGeometry, cam
         for mirror in (False,):
             idx = np.roll(np.arange(4), shift)
             try:
-                sim = solve_similarity(model[idx], w, 1.0, np.zeros((0, 2)), pad.disc_radius, 1.0)
+                sim = similarity_from_points(model[idx], w)
             except PoseSolveError:
                 continue
             err = np.abs(sim.apply(model[idx]) - w).max() / sim.scale

@@ -39,7 +39,10 @@ def normalized_points(pixels: np.ndarray, camera: CameraModel) -> np.ndarray:
     pts = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
     if camera.distortion and np.any(camera.dist_coeffs):
         return cv2.undistortPoints(pts.reshape(-1, 1, 2), camera.matrix, camera.dist_coeffs).reshape(-1, 2)
-    return np.column_stack(((pts[:, 0] - camera.cx) / camera.fx, (pts[:, 1] - camera.cy) / camera.fy))
+    out = np.empty_like(pts)
+    out[:, 0] = (pts[:, 0] - camera.cx) / camera.fx
+    out[:, 1] = (pts[:, 1] - camera.cy) / camera.fy
+    return out
 
 
 def level_rotation(roll: float, pitch: float, camera: CameraModel) -> np.ndarray:
@@ -53,7 +56,8 @@ def to_level_plane(pixels: np.ndarray, camera: CameraModel, roll: float, pitch: 
     Rays pointing at or above the horizon cannot meet the pad and come back as NaN.
     """
     n = normalized_points(pixels, camera)
-    rays = np.column_stack((n, np.ones(len(n)))) @ level_rotation(roll, pitch, camera).T
+    r = level_rotation(roll, pitch, camera)
+    rays = n @ r[:, :2].T + r[:, 2]
     down = -rays[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         w = rays[:, :2] / down[:, None]
@@ -64,11 +68,14 @@ def to_level_plane(pixels: np.ndarray, camera: CameraModel, roll: float, pitch: 
 def from_level_plane(w: np.ndarray, camera: CameraModel, roll: float, pitch: float) -> np.ndarray:
     """Inverse of :func:`to_level_plane`: level-plane coordinates → pixels (no distortion model)."""
     w = np.asarray(w, dtype=np.float64).reshape(-1, 2)
-    rays = np.column_stack((w, -np.ones(len(w)))) @ level_rotation(roll, pitch, camera)  # R_YC^T r
+    r = level_rotation(roll, pitch, camera)
+    rays = w @ r[:2, :] - r[2, :]  # R_YC^T (w, -1)
     with np.errstate(divide="ignore", invalid="ignore"):
         x = rays[:, 0] / rays[:, 2]
         y = rays[:, 1] / rays[:, 2]
-    pix = np.column_stack((camera.fx * x + camera.cx, camera.fy * y + camera.cy))
+    pix = np.empty((len(w), 2))
+    pix[:, 0] = camera.fx * x + camera.cx
+    pix[:, 1] = camera.fy * y + camera.cy
     if camera.distortion and np.any(camera.dist_coeffs):
         pts = np.column_stack((x, y, np.ones_like(x)))
         pix = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), camera.matrix, camera.dist_coeffs)[0].reshape(-1, 2)
@@ -183,7 +190,7 @@ def solve_similarity(
         raise PoseSolveError("the full planar pose needs two point features, or one and the disc edge")
     if initial is None:
         if n_pts >= 2:
-            initial = _similarity_from_points(model_xy, points_w)
+            initial = similarity_from_points(model_xy, points_w)
         else:
             raise PoseSolveError("no starting pose for one point feature")
     q = np.array([initial.scale * math.cos(initial.yaw), initial.scale * math.sin(initial.yaw), initial.tx, initial.ty])
@@ -239,8 +246,8 @@ def _similarity_residuals(q, model_xy, points_w, point_sigma, edge_w, edge_radiu
     return np.concatenate(parts), np.vstack(jacs)
 
 
-def _similarity_from_points(model_xy: np.ndarray, points_w: np.ndarray) -> Similarity:
-    """Closed-form least-squares similarity (two or more matches)."""
+def similarity_from_points(model_xy: np.ndarray, points_w: np.ndarray) -> Similarity:
+    """Closed-form least-squares similarity from two or more matches (no iterations, no covariance)."""
     mc, wc = model_xy.mean(axis=0), points_w.mean(axis=0)
     p, w = model_xy - mc, points_w - wc
     denom = float((p**2).sum())

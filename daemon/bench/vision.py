@@ -43,12 +43,14 @@ def rendered_frames(settings, count: int, seed: int) -> list[tuple[np.ndarray, t
     return frames
 
 
-def _time(pipeline, image: np.ndarray, attitude, repeat: int) -> list[float]:  # noqa: ANN001
+def _time(pipeline, image: np.ndarray, attitude, repeat: int, cpu: list[float]) -> list[float]:  # noqa: ANN001
+    """Wall-clock ms per run; the thread's CPU ms go to ``cpu`` (robust when other work shares the cores)."""
     out = []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         pipeline.process(image, attitude, 0.0)
         out.append((time.perf_counter() - start) * 1000.0)
+        cpu.append((time.thread_time() - start_cpu) * 1000.0)
     return out
 
 
@@ -62,16 +64,18 @@ def run(args: argparse.Namespace) -> dict:
     for image, attitude in frames[: len(HEIGHTS_M)]:
         default.process(image, attitude, 0.0)  # warm the caches (templates), as a running daemon would be
     times = {"default": [], "thesis": []}
+    cpu = {"default": [], "thesis": []}
     thesis_count = len(frames) if args.thesis_frames is None else max(1, min(len(frames), args.thesis_frames))
     detected = {"default": 0, "thesis": 0}
     for k, (image, attitude) in enumerate(frames):
         default.reset()  # time single frames without tracking help
-        times["default"] += _time(default, image, attitude, args.repeat)
+        times["default"] += _time(default, image, attitude, args.repeat, cpu["default"])
         detected["default"] += default.process(image, attitude, 0.0).estimate is not None
         if k < thesis_count:
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.thread_time()
             result = thesis.process(image, attitude, 0.0)
             times["thesis"].append((time.perf_counter() - start) * 1000.0)
+            cpu["thesis"].append((time.thread_time() - start_cpu) * 1000.0)
             detected["thesis"] += result.estimate is not None
     summary = {
         name: {"median": float(np.median(v)), "p99": float(np.percentile(v, 99)), "runs": len(v)} for name, v in times.items()
@@ -83,5 +87,7 @@ def run(args: argparse.Namespace) -> dict:
         "threads": 1,
         "ms_per_frame": summary,
         "speedup": summary["thesis"]["median"] / summary["default"]["median"],
+        "cpu_ms_per_frame": {name: {"median": float(np.median(v)), "p99": float(np.percentile(v, 99))} for name, v in cpu.items()},
+        "cpu_speedup": float(np.median(cpu["thesis"]) / np.median(cpu["default"])),
         "detected": detected,
     }
