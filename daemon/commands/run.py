@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import gc
 import signal
 
 from pydantic import ValidationError
@@ -69,6 +70,7 @@ async def _main(args: argparse.Namespace, settings, web, simulated: bool) -> int
         daemon = FlightDaemon(settings, target, record=False if args.no_record else None, gamepad=False if args.no_gamepad else None)
         print(f"helideck: connecting to {'the simulator' if simulated else 'the drone'} at {target.host}", flush=True)
         await stack.enter_async_context(daemon)
+        gc.freeze()  # start-up objects never need collecting again: shorter GC pauses in the control loop
         if daemon.recorder is not None:
             print(f"helideck: recording to {daemon.recorder.path}", flush=True)
         server_task = None
