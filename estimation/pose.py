@@ -157,7 +157,7 @@ def fit_circle(
         except np.linalg.LinAlgError:
             raise PoseSolveError("edge points do not determine a circle") from None
         params = params + step
-        if np.abs(step).max() < 1e-10 * max(1.0, abs(params[0])):
+        if np.abs(step).max() < 1e-7 * abs(params[0]) * radius_m:  # ~1e-7 of the radius: far below the noise
             break
     d = w - params[1:]
     res = np.hypot(d[:, 0], d[:, 1]) - params[0] * radius_m

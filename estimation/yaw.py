@@ -131,8 +131,8 @@ def correlate_yaw(
     """Yaw of the pad about its known centre by polar correlation of the orange and white evidence images."""
     f = 0.5 * (camera.fx + camera.fy)
     footprint = 1.0 / (scale * f)  # metres of pad per pixel
-    radial_step = float(np.clip(footprint / 2, 0.004, 0.03))
-    radial_step = float(2.0 ** round(math.log2(radial_step / 0.004))) * 0.004  # few cached grids
+    radial_step = float(np.clip(footprint / 2, 0.008, 0.032))
+    radial_step = float(2.0 ** round(math.log2(radial_step / 0.008))) * 0.008  # few cached grids
     # Blur the template like one pixel blurs the pad (quantised in half-octaves so templates are cached).
     blur = 0.5 * float(2.0 ** (round(2 * math.log2(max(footprint, 1e-4))) / 2))
     grid = polar_grid(pad, bins, radial_step)
