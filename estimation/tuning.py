@@ -35,7 +35,9 @@ class TuningSettings(BaseModel):
     """``[tuning]``: how a suggestion turns pixel statistics into HSV boxes."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    flood_tolerance: float = Field(18.0, gt=0, le=128, description="flood-fill reach from the clicked colour, 8-bit BGR units")
+    flood_step: float = Field(6.0, gt=0, le=64, description="largest colour step between neighbouring pixels of the disc, 8-bit BGR units")
+    flood_tolerance: float = Field(60.0, gt=0, le=255, description="largest difference from the clicked colour anywhere on the disc, 8-bit BGR")
+    flood_fixed_tolerance: float = Field(18.0, gt=0, le=128, description="fallback fill: reach from the clicked colour, 8-bit BGR")
     min_disc_px: int = Field(200, gt=0, description="a flood smaller than this is not the disc: click elsewhere")
     min_colour_px: int = Field(30, gt=0, description="fewest pixels of orange or white needed to set its box")
     percentile: float = Field(1.0, ge=0, lt=20, description="tails cut from each side of a statistic, percent")
@@ -92,18 +94,32 @@ def colour_range(hsv8_pixels: np.ndarray, settings: TuningSettings, any_hue: boo
     return HsvRange(h=hue, s=sat, v=val)
 
 
-def flood_disc(image_bgr: np.ndarray, click: tuple[int, int], tolerance: float) -> np.ndarray:
-    """The connected region of pixels within ``tolerance`` of the clicked colour (uint8 0/255)."""
+def flood_disc(image_bgr: np.ndarray, click: tuple[int, int], step: float, tolerance: float) -> np.ndarray:
+    """The connected region grown from the click through small neighbour-to-neighbour steps (uint8 0/255);
+    ``step`` 0 grows it over every connected pixel within ``tolerance`` of the clicked colour instead.
+
+    A floating range follows the smooth shading of glare or a low sun across
+    the disc yet stops at the sharp step to the ring, the H or the deck;
+    ``tolerance`` bounds the total drift from the clicked colour so a soft
+    edge cannot lead the fill far away.
+    """
     h, w = image_bgr.shape[:2]
     x, y = click
     if not (0 <= x < w and 0 <= y < h):
         raise TuningError(f"click ({x}, {y}) lies outside the {w}×{h} image")
     smooth = cv2.medianBlur(image_bgr, 5)  # sensor noise would stop the fill at single pixels
+    seed = smooth[y, x].astype(np.int16)
+    near = np.all(np.abs(smooth.astype(np.int16) - seed) <= tolerance, axis=2)
     mask = np.zeros((h + 2, w + 2), np.uint8)
-    tol = (tolerance,) * 3
-    flags = 8 | cv2.FLOODFILL_FIXED_RANGE | cv2.FLOODFILL_MASK_ONLY | (255 << 8)
-    cv2.floodFill(smooth, mask, (int(x), int(y)), (0, 0, 0), tol, tol, flags)
-    region = mask[1:-1, 1:-1]
+    mask[1:-1, 1:-1][~near] = 1  # the fill never enters pixels too far from the clicked colour
+    flags = 8 | cv2.FLOODFILL_MASK_ONLY | (255 << 8)
+    if step > 0:
+        # In a dark picture every step shrinks with the light: scale the step with the clicked colour's brightness.
+        step = float(np.clip(step * float(seed.max()) / 128.0, 2.0, step))
+        cv2.floodFill(smooth, mask, (int(x), int(y)), (0, 0, 0), (step,) * 3, (step,) * 3, flags)
+    else:  # fixed range: every pixel within ``tolerance`` of the clicked colour, connected to it
+        cv2.floodFill(smooth, mask, (int(x), int(y)), (0, 0, 0), (tolerance,) * 3, (tolerance,) * 3, flags | cv2.FLOODFILL_FIXED_RANGE)
+    region = np.where(mask[1:-1, 1:-1] == 255, 255, 0).astype(np.uint8)
     return cv2.morphologyEx(region, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
 
 
@@ -118,20 +134,9 @@ def _normalised_radius(shape: tuple[int, int], hull: np.ndarray) -> np.ndarray:
     return np.sqrt((u / (major / 2.0)) ** 2 + (v / (minor / 2.0)) ** 2)
 
 
-def suggest_profile(
-    image_bgr: np.ndarray,
-    click: tuple[int, int],
-    pad: PadGeometry,
-    settings: TuningSettings,
-    fallback: HsvProfile | None = None,
-) -> Suggestion:
-    """Thresholds for green, orange and white from a click on the green disc.
-
-    When too few orange or white pixels are visible (far away, or the pad
-    partly out of view), that colour keeps ``fallback``'s box; without a
-    fallback that is an error.
-    """
-    disc = flood_disc(image_bgr, click, settings.flood_tolerance)
+def _disc_outline(disc: np.ndarray, click: tuple[int, int], settings: TuningSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Check that a filled region is the pad's green disc; return it, its convex outline (the pad) as a mask
+    and as hull points."""
     area = int(np.count_nonzero(disc))
     if area < settings.min_disc_px:
         raise TuningError(
@@ -158,6 +163,38 @@ def suggest_profile(
     if np.count_nonzero(disc) > 0.95 * np.count_nonzero(pad_mask):
         raise TuningError("the clicked region has no ring or H inside it: is this the pad's green disc? "
                           "Click on the disc itself, not on the deck or the sea")
+    return disc, pad_mask, hull
+
+
+def suggest_profile(
+    image_bgr: np.ndarray,
+    click: tuple[int, int],
+    pad: PadGeometry,
+    settings: TuningSettings,
+    fallback: HsvProfile | None = None,
+) -> Suggestion:
+    """Thresholds for green, orange and white from a click on the green disc.
+
+    When too few orange or white pixels are visible (far away, or the pad
+    partly out of view), that colour keeps ``fallback``'s box; without a
+    fallback that is an error.
+    """
+    # A floating fill follows shading (glare, a low sun) but can leak over a soft, low-contrast edge
+    # (haze, JPEG); a fixed range around the clicked colour cannot leak but stops at shading. The
+    # first that outlines a plausible disc wins.
+    attempts = (lambda: flood_disc(image_bgr, click, settings.flood_step, settings.flood_tolerance),
+                lambda: flood_disc(image_bgr, click, 0.0, settings.flood_fixed_tolerance))
+    first_error: TuningError | None = None
+    for attempt in attempts:
+        try:
+            disc, pad_mask, hull = _disc_outline(attempt(), click, settings)
+            break
+        except TuningError as error:
+            first_error = first_error or error
+    else:
+        assert first_error is not None
+        raise first_error
+    height, width = disc.shape
     hsv = to_hsv(image_bgr)
     core = np.ones((3, 3), np.uint8)
     green_core = cv2.erode(disc, core, iterations=2)

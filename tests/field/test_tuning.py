@@ -133,3 +133,27 @@ def test_bad_arguments_get_one_clear_line(tmp_path, monkeypatch, config_copy, ca
     assert main(["--config", str(config_copy), "tune", *argv]) == 2
     err = capsys.readouterr().err
     assert err.startswith("helideck: error:") and fragment in err
+
+
+@pytest.mark.parametrize("lighting", ["glare", "dark", "low sun"])
+def test_suggestion_follows_shading_across_the_disc(world, lighting):
+    """Sun glare and a low sun shade the disc unevenly: the fill must still cover it and the boxes work."""
+    import math
+
+    from drivers.simulator.render import Lighting
+    from estimation.pipeline import ThesisPipeline
+
+    settings, scene, camera = world
+    light = {"glare": Lighting(glare=120.0, glare_radius_px=150.0), "dark": Lighting(exposure=0.35),
+             "low sun": Lighting(sun_elevation_rad=math.radians(15.0), exposure=0.9)}[lighting]
+    rng = np.random.default_rng(8)
+    poses = HOVER_POSES[:3]
+    images = [render_pose(scene, camera, pose, rng, lighting=light) for pose in poses]
+    suggestion = suggest_profile(images[0], pixel_of(camera, poses[0], GREEN_POINT), settings.pad, settings.tuning)
+    # The flood reached most of the outer green annulus (not stopped half-way by the shading).
+    r = settings.pad
+    annulus_m2 = math.pi * (r.disc_radius ** 2 - (r.ring_radius + r.ring_width / 2) ** 2)
+    px_per_m = camera.fx / (poses[0][0][2] + 0.045)
+    assert np.count_nonzero(suggestion.disc_mask) > 0.8 * annulus_m2 * px_per_m ** 2
+    found = [ThesisPipeline(r, camera, suggestion.profile, settings.vision.thesis).process(image).estimate is not None for image in images]
+    assert all(found), found
