@@ -76,7 +76,8 @@ def test_any_values_round_trip_and_leave_the_rest_alone(name, values):
     assume(name not in ("x", "y"))  # [a.x] cannot exist beside the value a.x; TOML itself forbids it
     out = set_table(SAMPLE, ("a", name), values)
     data = tomllib.loads(out)
-    assert data["a"][name] == values
-    assert data["a"]["x"] == 1 and data["a"]["b"]["z"] == 2 and data["c"]["w"] == 3
+    assert {k: data["a"][name][k] for k in values} == values  # an existing table ([a.b]) keeps its other keys
+    assert data["a"]["x"] == 1 and data["c"]["w"] == 3
+    assert data["a"]["b"]["z"] == values.get("z", 2) if name == "b" else data["a"]["b"]["z"] == 2
     again = set_table(out, ("a", name), values)  # editing an existing table in place is idempotent
     assert tomllib.loads(again) == data
