@@ -116,6 +116,10 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(str(error)) from None
     if not PROFILE_NAME.match(args.profile):
         raise CommandError(f"--profile {args.profile!r}: a profile name is 1-40 letters, digits, '-' or '_'")
+    if not 0.0 < args.seconds <= 600.0:
+        raise CommandError(f"--seconds {args.seconds:g}: give a duration between 0 and 600 s")
+    if args.every < 1:
+        raise CommandError(f"--every {args.every}: look at every N-th frame with N ≥ 1")
     if args.min_views < 3:
         raise CommandError(f"--min-views {args.min_views}: at least 3 views are needed to solve for distortion")
     if args.max_views < args.min_views:

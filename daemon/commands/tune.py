@@ -82,6 +82,8 @@ def make_pipeline_factory(settings: Settings, pipeline: str, camera_name: str, p
 
 
 def run(args: argparse.Namespace) -> int:
+    if not 0.0 < args.seconds <= 600.0:
+        raise CommandError(f"--seconds {args.seconds:g}: give a duration between 0 and 600 s")
     config_path = Path(args.config) if args.config else default_config_path()
     settings = load_settings(config_path)
     vision = settings.vision

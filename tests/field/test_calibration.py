@@ -166,6 +166,7 @@ def test_too_few_views_says_how_many_more_and_where(board_images, config_copy, c
     ([], "give chessboard IMAGE files"),
     (["--video", "missing.mp4"], "no such file"),
     (["--profile", "my cam", "x.png"], "profile name"),
+    (["--video", "x.mp4", "--every", "0"], "--every"),
 ])
 def test_bad_arguments_get_one_clear_line(tmp_path, monkeypatch, config_copy, capsys, argv, fragment):
     monkeypatch.chdir(tmp_path)

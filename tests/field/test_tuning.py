@@ -124,6 +124,7 @@ def test_click_off_the_pad_is_refused_with_advice(world, hazy_pictures, config_c
     (["x.png", "--click", "1,1", "--save", "bad name!"], "profile name"),
     (["x.png", "--base", "nope"], "no such profile"),
     (["x.png", "--compare", "sim,nope"], "unknown profile(s) nope"),
+    (["--drone", "127.0.0.1", "--seconds", "-1"], "--seconds"),
     (["x.png", "--click", "1,1", "--click-image", "3"], "there are 1 picture(s)"),
     (["missing.png"], "no such image file"),
 ])
