@@ -27,7 +27,7 @@ class SimulatorError(HelideckError):
 class SimulatorProcess:
     """``async with SimulatorProcess(config) as sim:`` → ``sim.ports`` (driver ports), ``sim.truth_port``."""
 
-    def __init__(self, config_path: str | None = None, *, scenario: str | None = None, seed: int | None = None, fast: bool = False, start_timeout_s: float = 60.0) -> None:
+    def __init__(self, config_path: str | None = None, *, scenario: str | None = None, seed: int | None = None, fast: bool = False, nice: int = 0, start_timeout_s: float = 60.0) -> None:
         self._args = [sys.executable, "-m", "daemon.cli"]
         if config_path:
             self._args += ["--config", str(config_path)]
@@ -39,6 +39,7 @@ class SimulatorProcess:
         if fast:
             self._args.append("--fast")
         self._start_timeout_s = start_timeout_s
+        self._nice = nice  # > 0: the simulator stands in for a drone's own computer, not for ours
         self._process: asyncio.subprocess.Process | None = None
         self._stderr: deque[str] = deque(maxlen=20)
         self._drains: list[asyncio.Task] = []
@@ -59,7 +60,11 @@ class SimulatorProcess:
 
     async def start(self) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self._process = await asyncio.create_subprocess_exec(*self._args, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE, stdin=asyncio.subprocess.DEVNULL, env=env)
+        nice = self._nice
+        self._process = await asyncio.create_subprocess_exec(
+            *self._args, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE, stdin=asyncio.subprocess.DEVNULL, env=env,
+            preexec_fn=(lambda: os.nice(nice)) if nice else None,
+        )
         self._drains.append(asyncio.create_task(self._drain_stderr()))
         try:
             line = await asyncio.wait_for(self._process.stdout.readline(), self._start_timeout_s)

@@ -57,7 +57,9 @@ async def measure(settings, config_path, samples: int, pipeline: str, paths: lis
     from drivers.ardrone2.navdata import DroneState
 
     results: dict = {"pipeline": pipeline, "samples_per_path": samples}
-    async with SimulatorProcess(config_path) as sim:
+    # The simulator stands in for the drone, whose computing is not ours: it runs at a lower
+    # priority, so the figures measure the daemon under its own saturated vision worker.
+    async with SimulatorProcess(config_path, nice=10) as sim:
         with AtProbe(("127.0.0.1", sim.ports.at)) as probe:
             ports = sim.ports.model_copy(update={"at": probe.port})
             target = LinkTarget("127.0.0.1", ports, simulated=True)
