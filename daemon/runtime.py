@@ -157,6 +157,7 @@ class FlightDaemon(FlightDaemonApi):
         self.control_gap_max_s = 0.0  # longest pause between control ticks (reset by whoever watches it)
         self.command_errors = 0
         self.input_errors: dict[str, int] = {}
+        self._takeoff_task: asyncio.Task | None = None
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -357,7 +358,9 @@ class FlightDaemon(FlightDaemonApi):
                 self._record_command(t, "emergency", actions)
                 return
             if actions.takeoff:
-                await self._driver_takeoff()
+                # Leaving an emergency takes a navdata round trip or two: never inside a control tick.
+                if self._takeoff_task is None or self._takeoff_task.done():
+                    self._takeoff_task = asyncio.create_task(self._driver_takeoff(), name="daemon-takeoff")
                 self._record_command(t, "takeoff", actions)
             if actions.land:
                 await drone.land()
@@ -377,11 +380,17 @@ class FlightDaemon(FlightDaemonApi):
             self._event("safety", "COMMAND", "FAILED", f"driver refused a command: {error}")
 
     async def _driver_takeoff(self) -> None:
-        nav = self.drone.latest
-        if nav is not None and DroneState.EMERGENCY in nav.state:
-            await self.drone.reset_emergency()
-            await self.drone.wait_for(lambda n: DroneState.EMERGENCY not in n.state, 2.0)
-        await self.drone.takeoff()
+        try:
+            nav = self.drone.latest
+            if nav is not None and DroneState.EMERGENCY in nav.state:
+                # REF's emergency bit toggles on a rising edge: let a few bit-clear REFs go out first.
+                await asyncio.sleep(0.1)
+                await self.drone.reset_emergency()
+                await self.drone.wait_for(lambda n: DroneState.EMERGENCY not in n.state, 2.0)
+            await self.drone.takeoff()
+        except DriverError as error:
+            self.command_errors += 1
+            self._event("safety", "TAKEOFF", "FAILED", f"take-off failed: {error}")
 
     async def _link_loop(self) -> None:
         async for event in self.drone.link_events():

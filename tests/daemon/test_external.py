@@ -88,3 +88,17 @@ async def test_external_commands_are_behind_limits_and_the_emergency_stop(settin
         with pytest.raises(CommandRejected, match="EMERGENCY"):
             await daemon.external_velocity(VelocityCommand(vy=0.2))
         await wait_until(lambda: truth.latest["state_bits"] & (1 << 31), 2, "the simulator in emergency")
+
+
+async def test_take_off_again_after_an_emergency(settings, tmp_path) -> None:
+    """EMERGENCY is left only by a new take-off, which resets the drone's emergency state first."""
+    async with flight(settings, HOVER, tmp_path) as (daemon, sim, truth):
+        await wait_until(lambda: truth.latest and truth.latest["ctrl_state"] in ("FLYING", "HOVERING"), 20, "flying")
+        await daemon.emergency()
+        await wait_until(lambda: truth.latest["ctrl_state"] == "LANDED" or truth.latest["state_bits"] & (1 << 31), 5, "emergency")
+        await wait_until(lambda: truth.latest["height_above_surface"] < 0.1, 10, "the drone on the deck")
+        daemon.control_gap_max_s = 0.0
+        await daemon.takeoff()
+        await wait_until(lambda: truth.latest["ctrl_state"] in ("TAKEOFF", "FLYING", "HOVERING") and not truth.latest["state_bits"] & (1 << 31), 15, "take-off after the emergency")
+        assert daemon.core.mode is Mode.MANUAL
+        assert daemon.control_gap_max_s < 0.5, "the emergency reset blocked the control loop"
