@@ -11,7 +11,7 @@ import asyncio
 
 import pytest
 
-from daemon.interface import CommandRejected, LandingRequest, SetPoint
+from daemon.interface import CommandRejected, LandingRequest, SetPoint, VisionProfileUpdate
 from tests.daemon.harness import flight, on_pad, transitions, wait_until
 
 pytestmark = pytest.mark.timeout(180)
@@ -135,3 +135,11 @@ async def test_vision_worker_kill_restarts_while_dead_reckoning_holds(settings, 
         died = [tr for tr in transitions(daemon, "safety") if tr.target == "VISION_DOWN"]
         assert died and "restarting" in died[0].reason
         assert all(on_pad(line, 0.3) for line in truth.lines[-100:]), "drifted off the pad during the outage"
+        # Switching the pipeline is a deliberate restart of the same kind.
+        with pytest.raises(CommandRejected, match="unknown colour profile"):
+            await daemon.set_vision_config(VisionProfileUpdate(profile="no-such-profile"))
+        pid = daemon.worker.pid
+        config = await daemon.set_vision_config(VisionProfileUpdate(pipeline="thesis"))
+        assert config.pipeline == "thesis" and "thesis" in config.pipelines
+        await wait_until(lambda: daemon.worker.alive and daemon.worker.pid != pid, 30, "the thesis pipeline's worker")
+        await wait_until(lambda: daemon.worker.last_latency_s is not None and daemon.snapshot().vision_worker.pipeline.startswith("thesis"), 30, "results from the thesis worker")
