@@ -35,11 +35,11 @@ class RunningProduct:
 
 
 @contextlib.asynccontextmanager
-async def helideck_run(workdir: Path, *extra: str) -> AsyncIterator[RunningProduct]:
+async def helideck_run(workdir: Path, *extra: str, config: Path = REPO / "config.toml") -> AsyncIterator[RunningProduct]:
     """``helideck run --sim --port 0`` in ``workdir`` (recordings land there); SIGINT and wait on exit."""
     env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy", "PYTHONUNBUFFERED": "1"}
     process = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "daemon.cli", "--config", str(REPO / "config.toml"), "run", "--sim", "--port", "0", "--no-gamepad", *extra,
+        sys.executable, "-m", "daemon.cli", "--config", str(config), "run", "--sim", "--port", "0", "--no-gamepad", *extra,
         cwd=workdir, env=env, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT,
     )
     output: list[str] = []

@@ -30,6 +30,14 @@ wireTabs($("tabs"));
 loadPanels($("tabs"));
 api.request("GET", "/api/pad").then((pad) => map.setPad(pad)).catch(() => {});
 
+// Off loopback the console needs its token (printed by `helideck run`); say so instead of staying blank.
+window.addEventListener("helideck:token-required", () => {
+  const warnings = $("warnings");
+  warnings.hidden = false;
+  warnings.textContent = "This console needs its access token: open it as http://<host>:<port>/#token=<token> (helideck run prints it).";
+  setChip("ws-status", "no token", "bad");
+});
+
 let latest = null;
 let dirty = false;
 

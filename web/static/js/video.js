@@ -42,6 +42,10 @@ export class VideoView {
 
   async stream() {
     const response = await fetch("/api/video.mjpeg", { headers: authHeaders(), cache: "no-store" });
+    if (response.status === 401) {
+      window.dispatchEvent(new CustomEvent("helideck:token-required"));
+      throw new Error("token required");
+    }
     if (!response.ok || !response.body) throw new Error(`HTTP ${response.status}`);
     const reader = response.body.getReader();
     let buffer = new Uint8Array(0);
