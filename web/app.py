@@ -46,7 +46,7 @@ def create_app(
         version="1",
         description="Command and watch a helideck flight: state, commands, live telemetry and annotated video. "
         "Angles are degrees at this edge (named *_deg), everything else SI.",
-        docs_url="/api/docs",
+        docs_url=None,  # Swagger UI would load scripts from a CDN, which the console's CSP (rightly) forbids
         redoc_url=None,
         openapi_url="/api/openapi.json",
     )
