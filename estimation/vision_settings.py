@@ -57,7 +57,7 @@ class DefaultVisionSettings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     min_disc_area_px: float = Field(40, gt=0, description="smaller green blobs are noise")
     edge_search_px: float = Field(3.0, gt=0, description="half-length of the sub-pixel search along the edge normal")
-    edge_points_max: int = Field(720, ge=16, description="edge points kept for the fit (evenly subsampled)")
+    edge_points_max: int = Field(360, ge=16, description="edge points kept for the fit (evenly subsampled)")
     edge_outlier_px: float = Field(1.5, gt=0, description="edge points farther than this from the fitted disc are dropped")
     corner_window_px: int = Field(3, ge=1, description="cornerSubPix half window")
     corner_outlier_px: float = Field(2.0, gt=0, description="RANSAC inlier threshold for point features")
