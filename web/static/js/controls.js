@@ -74,19 +74,27 @@ export class Controls {
     await this.send(command, () => CONFIRM[command].run(this.planner.value));
   }
 
-  async emergency() {
+  async emergency(attempt = 0) {
     if (this.dialog.open) this.dialog.close();
-    await this.send("EMERGENCY", () => api.emergency());
+    const ok = await this.send("EMERGENCY", () => api.emergency());
+    // The stop must get through: retry a lost or failed request a few times, quickly (not a refusal, 4xx).
+    if (!ok && this.lastStatus !== undefined && (this.lastStatus === 0 || this.lastStatus >= 500) && attempt < 10) {
+      setTimeout(() => this.emergency(attempt + 1), 150);
+    }
   }
 
+  /** Send one command; returns true when accepted. ``lastStatus`` is the HTTP status (0: no answer). */
   async send(label, call) {
     this.say(`${label}…`, "");
     try {
       const result = await call();
+      this.lastStatus = 200;
       this.say(`${label}: accepted (mode ${result.mode}, phase ${result.phase})`, "ok");
+      return true;
     } catch (error) {
+      this.lastStatus = error.status ?? 0;
       this.say(`${label}: ${error.message}`, "error");
-      if (label === "EMERGENCY") setTimeout(() => this.emergency(), 200); // keep trying: the stop must get through
+      return false;
     }
   }
 
