@@ -175,7 +175,8 @@ class FlightDaemon(FlightDaemonApi):
         try:
             self.drone = Drone(self.settings.driver, host=self.target.host, ports=self.target.ports)
             await self.drone.connect()
-            await self._adopt_flying_drone()
+            if self.drone.joined_airborne:  # the driver adopted the drone's state and holds it in the air
+                self._event("mode", "CONNECTED", "FLYING", "joined a drone already flying: holding it in the air")
             if self._record:
                 self.recorder = FlightRecorder(self.settings.recorder, path=self._recording_path)
                 await self.recorder.start()
@@ -196,13 +197,6 @@ class FlightDaemon(FlightDaemonApi):
             spawn(self._gamepad_loop, "gamepad")
         if self.target.truth_port:
             spawn(lambda: self._truth_loop(self.target.truth_port), "truth")
-
-    async def _adopt_flying_drone(self) -> None:
-        """Joining a drone that is already in the air: keep REF's take-off bit set, or it would land."""
-        nav = self.drone.latest
-        if nav is not None and DroneState.FLYING in nav.state and DroneState.EMERGENCY not in nav.state:
-            await self.drone.takeoff()
-            self._event("mode", "CONNECTED", "FLYING", "joined a drone already flying: holding it in the air")
 
     def _spawn(self, make: Callable[[], Any], name: str) -> None:
         task = asyncio.create_task(self._guarded(make, name), name=f"daemon-{name}")

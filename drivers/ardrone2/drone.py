@@ -11,6 +11,13 @@ bounded queue that drops the oldest item: a slow consumer sees the newest
 data, never stalls the receiver. Silence on navdata for
 ``link_loss_timeout_s`` is reported as :class:`LinkLost`.
 
+No REF goes out before the first valid navdata packet: until the driver
+knows whether the drone is in the air, a REF either way could be wrong (a
+REF without the take-off bit lands a flying drone, one with it takes off a
+landed one). Meanwhile only COMWDG and the handshake's packets are sent.
+The first packet's state is adopted: a drone already flying keeps REF's
+take-off bit set until the caller asks it to land.
+
 Emergency uses REF bit 8, which the drone treats as a toggle on its rising
 edge: the driver holds the bit until navdata reports the EMERGENCY state,
 then drops it.
@@ -28,7 +35,7 @@ from typing import Generic, TypeVar
 from drivers.ardrone2 import at
 from drivers.ardrone2.control import read_config
 from drivers.ardrone2.errors import DriverError, LinkError, NavdataError
-from drivers.ardrone2.navdata import NAVDATA_START, DroneState, Navdata, parse_navdata
+from drivers.ardrone2.navdata import NAVDATA_START, CtrlState, DroneState, Navdata, parse_navdata
 from drivers.ardrone2.pave import PaveFramer
 from drivers.ardrone2.settings import DriverPorts, DriverSettings
 from drivers.ardrone2.video import H264Decoder, VideoFrame
@@ -38,6 +45,15 @@ T = TypeVar("T")
 
 _CLOSED = object()
 _RECONNECT_S = 0.5
+# Control states in which the drone holds itself in the air (LANDING is not one: a landing is left to finish).
+_AIRBORNE_CTRL_STATES = frozenset({CtrlState.TAKEOFF, CtrlState.FLYING, CtrlState.HOVERING, CtrlState.GOTOFIX, CtrlState.LOOPING})
+
+
+def airborne(nav: Navdata) -> bool:
+    """Is the drone in the air by this packet? The demo option's control state when known, else state bit 0."""
+    if isinstance(nav.ctrl_state, CtrlState):
+        return nav.ctrl_state in _AIRBORNE_CTRL_STATES
+    return DroneState.FLYING in nav.state
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,6 +194,8 @@ class Drone:
         self._handshake_done = False
         self._closed = False
         # what the keep-alive sends
+        self._ref_live = False  # no REF until the first navdata (or an explicit command) says what it must be
+        self._joined_airborne = False
         self._takeoff_bit = False
         self._emergency_toggle = False  # hold REF bit 8 until the EMERGENCY state flips
         self._emergency_target: bool | None = None
@@ -266,6 +284,11 @@ class Drone:
     def link_up(self) -> bool:
         return self._link_up
 
+    @property
+    def joined_airborne(self) -> bool:
+        """The drone was already flying when this driver connected (REF then holds the take-off bit)."""
+        return self._joined_airborne
+
     # --- commands ---
 
     async def takeoff(self) -> None:
@@ -274,18 +297,21 @@ class Drone:
             raise DriverError("drone is in emergency state; reset_emergency() before take-off")
         self._setpoint = None
         self._takeoff_bit = True
+        self._ref_live = True
         self._send([self._encoder.ref(takeoff=True), self._encoder.pcmd(0, 0, 0, 0, hover=True)])
 
     async def land(self) -> None:
         """Clear the take-off bit and send it now (the drone lands from any flying state)."""
         self._setpoint = None
         self._takeoff_bit = False
+        self._ref_live = True
         self._send([self._encoder.ref(takeoff=False), self._encoder.pcmd(0, 0, 0, 0, hover=True)])
 
     async def emergency(self) -> None:
         """Cut the motors: REF bit 8 goes on the wire before this returns and is held until navdata confirms."""
         self._setpoint = None
         self._takeoff_bit = False
+        self._ref_live = True
         already = self._latest is not None and DroneState.EMERGENCY in self._latest.state and self._link_up
         if not already:
             self._emergency_toggle = True
@@ -371,6 +397,8 @@ class Drone:
         self.stats.commands_sent += len(commands)
 
     def _keepalive_commands(self) -> list[bytes]:
+        if not self._ref_live:
+            return [self._encoder.comwdg()]  # keeps the drone's watchdog fed without touching its flight state
         loop = asyncio.get_running_loop()
         commands = [self._encoder.ref(takeoff=self._takeoff_bit, emergency=self._emergency_toggle)]
         setpoint = self._setpoint
@@ -442,6 +470,8 @@ class Drone:
         self._latest = nav
         self._last_navdata_at = now
         self.stats.navdata_ok += 1
+        if not self._ref_live:
+            self._adopt(nav)
         if not self._link_up:
             self._link_up = True
             if previous_at is not None and self.stats.link_losses:
@@ -456,6 +486,14 @@ class Drone:
             if not waiter.future.done() and waiter.predicate(nav):
                 waiter.future.set_result(nav)
         self._navdata_fanout.publish(nav)
+
+    def _adopt(self, nav: Navdata) -> None:
+        """First navdata: REF follows the drone's own state, so joining a flying drone does not land it."""
+        self._joined_airborne = airborne(nav) and DroneState.EMERGENCY not in nav.state
+        self._takeoff_bit = self._joined_airborne
+        self._ref_live = True
+        if self._joined_airborne:
+            log.info("joined a drone already in the air: holding REF's take-off bit")
 
     async def _wait(self, predicate: Callable[[Navdata], bool], timeout_s: float, resend: Callable[[], None] | None, what: str) -> Navdata:
         """Wait for a navdata matching ``predicate``, calling ``resend`` now and every retry interval."""

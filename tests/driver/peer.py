@@ -69,6 +69,7 @@ class FakeDrone:
         self.navdata_paused = False
         self.sequence = 0
         self.client: tuple[str, int] | None = None
+        self.first_navdata_at: float | None = None  # perf_counter when the first navdata packet went out
         self.config_dump = {"general:num_version_config": "1", "general:navdata_demo": "TRUE", "video:video_channel": "1"}
         self._tasks: list[asyncio.Task] = []
         self._control_writers: list[asyncio.StreamWriter] = []
@@ -168,6 +169,8 @@ class FakeDrone:
         while True:
             await asyncio.sleep(period)
             if self.client is not None and not self.navdata_paused:
+                if self.first_navdata_at is None:
+                    self.first_navdata_at = time.perf_counter()
                 self._nav_transport.sendto(self.packet(), self.client)
 
     def send_raw_navdata(self, data: bytes) -> None:

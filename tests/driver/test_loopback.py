@@ -255,11 +255,14 @@ async def test_cancelling_the_owner_cleans_up(driver_settings):
 
 async def test_com_watchdog_flag_is_answered_with_comwdg(driver_settings):
     async with FakeDrone() as peer, Drone(driver_settings, host="127.0.0.1", ports=peer.ports) as drone:
-        assert not any(isinstance(c, at.Comwdg) for _, c in peer.commands())
+        # COMWDG alone feeds the watchdog until the first navdata tells the drone's state; then only on the flag
+        settled = peer.first_navdata_at + 0.1
+        assert not any(isinstance(c, at.Comwdg) for t, c in peer.commands() if t > settled)
+        flagged_at = time.perf_counter()
         peer.state.com_watchdog = True
         await drone.wait_for(lambda nav: DroneState.COM_WATCHDOG in nav.state, 2.0)
         await drone.wait_for(lambda nav: DroneState.COM_WATCHDOG not in nav.state, 2.0)
-        assert any(isinstance(c, at.Comwdg) for _, c in peer.commands())
+        assert any(isinstance(c, at.Comwdg) for t, c in peer.commands() if t > flagged_at)
 
 
 async def test_set_config_round_trip_and_timeout(driver_settings):
