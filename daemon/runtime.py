@@ -377,9 +377,7 @@ class FlightDaemon(FlightDaemonApi):
         try:
             nav = self.drone.latest
             if nav is not None and DroneState.EMERGENCY in nav.state:
-                # REF's emergency bit toggles on a rising edge: let a few bit-clear REFs go out first.
-                await asyncio.sleep(0.1)
-                await self.drone.reset_emergency()
+                await self.drone.reset_emergency()  # the driver makes the rising edge itself
                 await self.drone.wait_for(lambda n: DroneState.EMERGENCY not in n.state, 2.0)
             await self.drone.takeoff()
         except DriverError as error:

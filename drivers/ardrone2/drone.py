@@ -20,7 +20,10 @@ take-off bit set until the caller asks it to land.
 
 Emergency uses REF bit 8, which the drone treats as a toggle on its rising
 edge: the driver holds the bit until navdata reports the EMERGENCY state,
-then drops it.
+then drops it. The driver remembers the bit of the last REF it put on the
+wire; a new toggle (emergency or reset) that would follow a high bit first
+sends one REF with the bit low in its own datagram, so the drone always sees
+the edge and callers need no pause between confirmation and reset.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ T = TypeVar("T")
 
 _CLOSED = object()
 _RECONNECT_S = 0.5
+_REF_PREFIX = b"AT*REF="
 # Control states in which the drone holds itself in the air (LANDING is not one: a landing is left to finish).
 _AIRBORNE_CTRL_STATES = frozenset({CtrlState.TAKEOFF, CtrlState.FLYING, CtrlState.HOVERING, CtrlState.GOTOFIX, CtrlState.LOOPING})
 
@@ -199,6 +203,7 @@ class Drone:
         self._takeoff_bit = False
         self._emergency_toggle = False  # hold REF bit 8 until the EMERGENCY state flips
         self._emergency_target: bool | None = None
+        self._ref_emergency_sent = False  # bit 8 of the last REF that went on the wire
         self._setpoint: tuple[float, float, float, float] | None = None  # FLU-normalised
         self._setpoint_at = 0.0
         self.framer = PaveFramer()
@@ -298,14 +303,15 @@ class Drone:
         self._setpoint = None
         self._takeoff_bit = True
         self._ref_live = True
-        self._send([self._encoder.ref(takeoff=True), self._encoder.pcmd(0, 0, 0, 0, hover=True)])
+        self._send([self._encoder.ref(takeoff=True, emergency=self._emergency_toggle), self._encoder.pcmd(0, 0, 0, 0, hover=True)])
 
     async def land(self) -> None:
         """Clear the take-off bit and send it now (the drone lands from any flying state)."""
         self._setpoint = None
         self._takeoff_bit = False
         self._ref_live = True
-        self._send([self._encoder.ref(takeoff=False), self._encoder.pcmd(0, 0, 0, 0, hover=True)])
+        # a held emergency bit stays held: dropping it here would let the next keep-alive toggle a second time
+        self._send([self._encoder.ref(takeoff=False, emergency=self._emergency_toggle), self._encoder.pcmd(0, 0, 0, 0, hover=True)])
 
     async def emergency(self) -> None:
         """Cut the motors: REF bit 8 goes on the wire before this returns and is held until navdata confirms."""
@@ -314,8 +320,7 @@ class Drone:
         self._ref_live = True
         already = self._latest is not None and DroneState.EMERGENCY in self._latest.state and self._link_up
         if not already:
-            self._emergency_toggle = True
-            self._emergency_target = True
+            self._begin_toggle(True)
         self._send([self._encoder.ref(emergency=self._emergency_toggle), self._encoder.pcmd(0, 0, 0, 0, hover=True)])
 
     async def reset_emergency(self) -> None:
@@ -323,9 +328,15 @@ class Drone:
         if self._latest is None or DroneState.EMERGENCY not in self._latest.state:
             return
         self._takeoff_bit = False
-        self._emergency_toggle = True
-        self._emergency_target = False
+        self._begin_toggle(False)
         self._send([self._encoder.ref(emergency=True)])
+
+    def _begin_toggle(self, target: bool) -> None:
+        """Hold REF bit 8 until the EMERGENCY state reads ``target``, making sure the drone sees a rising edge."""
+        if not self._emergency_toggle and self._ref_emergency_sent:
+            self._send([self._encoder.ref(takeoff=self._takeoff_bit, emergency=False)])  # its own datagram: the low half
+        self._emergency_toggle = True
+        self._emergency_target = target
 
     def move(self, roll: float, pitch: float, gaz: float, yaw: float) -> None:
         """FLU-normalised set-point in [-1, 1] (fractions of the configured maxima), sent by the keep-alive.
@@ -395,6 +406,9 @@ class Drone:
             self._at.sendto(datagram)
             self.stats.datagrams_sent += 1
         self.stats.commands_sent += len(commands)
+        for command in commands:
+            if command.startswith(_REF_PREFIX):
+                self._ref_emergency_sent = bool(int(command[command.rindex(b",") + 1:-1]) & at.REF_EMERGENCY)
 
     def _keepalive_commands(self) -> list[bytes]:
         if not self._ref_live:

@@ -155,7 +155,6 @@ async def test_emergency_hits_the_wire_at_once_and_is_held_until_confirmed(drive
             await drone.reset_emergency()
             latencies.append(await _arrival_of_emergency_bit(peer, called) - called)
             await drone.wait_for(lambda nav: DroneState.EMERGENCY not in nav.state, 2.0)
-            await asyncio.sleep(0.25)  # let the held bit drop before the next rising edge
         assert max(latencies) < 0.05, f"emergency bit reached the peer after {[round(x * 1000, 1) for x in latencies]} ms"
 
 
