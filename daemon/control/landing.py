@@ -312,7 +312,7 @@ class AutonomousLanding:
                 Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"commit: centred {offset:.3f} m, speed {speed:.2f} m/s, heave rate {estimate.deck_heave_rate:+.2f} m/s ({deck})")
             )
             return self._after_commit(t, estimate, inputs)
-        return self._setpoint((0.0, 0.0, s.final_height - 0.05))
+        return self._setpoint((0.0, 0.0, s.final_height))
 
     def _after_commit(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         """Committed: keep centring on the PID while descending, send land just above the deck.
