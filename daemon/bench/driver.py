@@ -5,13 +5,24 @@ must cost at most 2 ms per frame; the figure is the median over several
 passes, each with a fresh framer and decoder so codec start-up is included.
 Wall and CPU time are both printed; the target is judged on CPU time, which
 other processes on a busy machine do not inflate.
+
+The ``loop_*`` figures stream ``pave.bin`` (repeated) over loopback TCP
+through the driver's receiving path while a 1 ms ticker measures how late
+the event loop runs, once with the driver's decoder thread and once with
+decoding inline on the loop (the old way, kept here as the reference). A
+stall there is time an emergency stop would wait. Both are measured idle and
+again beside ``--load`` busy processes, as on a drone laptop that also runs
+vision and the console.
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import os
 import statistics
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -19,7 +30,8 @@ from daemon.errors import CommandError
 from drivers.ardrone2 import at
 from drivers.ardrone2.navdata import CtrlState, FluState, TimeOption, demo_from_flu, encode_navdata, parse_navdata
 from drivers.ardrone2.pave import PaveFramer
-from drivers.ardrone2.video import H264Decoder
+from drivers.ardrone2.pave import PaveFrame
+from drivers.ardrone2.video import H264Decoder, ThreadedDecoder, VideoFrame, receive_pictures
 
 TARGET_MS_PER_FRAME = 2.0
 
@@ -33,6 +45,8 @@ def _default_fixtures() -> Path:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fixtures", type=Path, default=_default_fixtures(), help="folder with navdata.bin and pave.bin")
     parser.add_argument("--passes", type=int, default=15, help="passes over pave.bin (median reported)")
+    parser.add_argument("--stream-repeats", type=int, default=10, help="copies of pave.bin streamed for the loop-stall figures")
+    parser.add_argument("--load", type=int, default=2, help="busy processes running beside the loaded loop-stall figures (0: skip them)")
 
 
 def _read(path: Path) -> bytes:
@@ -55,6 +69,75 @@ def _video_pass(data: bytes, chunk: int = 1460) -> tuple[float, float, int, int]
     return time.perf_counter() - start, time.process_time() - cpu_start, framer.stats.frames, decoded
 
 
+class _InlineDecoder:
+    """Reference only: decoding on the event loop, yielding between frames (the driver no longer does this)."""
+
+    def __init__(self) -> None:
+        self.decoder = H264Decoder()
+
+    async def decode(self, frame: PaveFrame, received_at: float) -> list[VideoFrame]:
+        pictures = self.decoder.decode(frame, received_at)
+        await asyncio.sleep(0)
+        return pictures
+
+
+async def _loop_stalls(stream: bytes, threaded: bool, chunk: int = 1460) -> dict:
+    """Stream over loopback TCP into receive_pictures; the ticker's lateness is the loop's stall."""
+
+    async def serve(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        for offset in range(0, len(stream), chunk):
+            writer.write(stream[offset:offset + chunk])
+            await writer.drain()
+        writer.close()
+
+    lags: list[float] = []
+
+    async def ticker() -> None:
+        while True:
+            start = time.perf_counter()
+            await asyncio.sleep(0.001)
+            lags.append(time.perf_counter() - start - 0.001)
+
+    server = await asyncio.start_server(serve, "127.0.0.1", 0)
+    decoder = ThreadedDecoder(H264Decoder()) if threaded else _InlineDecoder()
+    try:
+        reader, writer = await asyncio.open_connection("127.0.0.1", server.sockets[0].getsockname()[1])
+        tick = asyncio.create_task(ticker())
+        start = time.perf_counter()
+        pictures = 0
+        async for _picture in receive_pictures(reader, PaveFramer(), decoder):
+            pictures += 1
+        elapsed = time.perf_counter() - start
+        tick.cancel()
+        writer.close()
+    finally:
+        server.close()
+        if isinstance(decoder, ThreadedDecoder):
+            await decoder.close()
+    lags.sort()
+    return {
+        "pictures": pictures,
+        "ms_per_picture": round(elapsed / max(pictures, 1) * 1000.0, 3),
+        "stall_ms_max": round(max(lags) * 1000.0, 2) if lags else None,
+        "stall_ms_p99": round(lags[int(0.99 * (len(lags) - 1))] * 1000.0, 2) if lags else None,
+    }
+
+
+def _loop_figures(stream: bytes, prefix: str) -> dict:
+    threaded = asyncio.run(_loop_stalls(stream, threaded=True))
+    inline = asyncio.run(_loop_stalls(stream, threaded=False))
+    return {
+        f"{prefix}loop_stall_ms_max_threaded": threaded["stall_ms_max"],
+        f"{prefix}loop_stall_ms_p99_threaded": threaded["stall_ms_p99"],
+        f"{prefix}loop_stall_ms_max_inline_reference": inline["stall_ms_max"],
+        f"{prefix}loop_stall_ms_p99_inline_reference": inline["stall_ms_p99"],
+        f"{prefix}loop_stall_p99_ratio_inline_over_threaded": round(inline["stall_ms_p99"] / max(threaded["stall_ms_p99"], 1e-3), 2),
+        f"{prefix}loop_stream_pictures": threaded["pictures"],
+        f"{prefix}loop_stream_ms_per_picture_threaded": threaded["ms_per_picture"],
+        f"{prefix}loop_stream_ms_per_picture_inline_reference": inline["ms_per_picture"],
+    }
+
+
 def _per_call(function, repeat: int) -> float:
     start = time.perf_counter()
     for _ in range(repeat):
@@ -65,6 +148,10 @@ def _per_call(function, repeat: int) -> float:
 def run(args: argparse.Namespace) -> dict:
     if args.passes < 1:
         raise CommandError("--passes must be at least 1")
+    if not 1 <= args.stream_repeats <= 1000:
+        raise CommandError("--stream-repeats must be in 1..1000")
+    if not 0 <= args.load <= 64:
+        raise CommandError("--load must be in 0..64")
     pave = _read(args.fixtures / "pave.bin")
     navdata = _read(args.fixtures / "navdata.bin")
 
@@ -99,7 +186,20 @@ def run(args: argparse.Namespace) -> dict:
         at.parse_at_datagram(datagram)
     parse_s = time.perf_counter() - start
 
+    stream = pave * args.stream_repeats
+    loop_figures = _loop_figures(stream, "")
+    if args.load:
+        burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.load)]
+        try:
+            loop_figures.update(_loop_figures(stream, "loaded_"))
+        finally:
+            for burner in burners:
+                burner.kill()
+                burner.wait()
+
     return {
+        **loop_figures,
+        "loop_load_processes": args.load,
         "pave_frames": frames,
         "pave_decoded": decoded,
         "video_ms_per_frame": round(ms_per_frame, 3),

@@ -41,7 +41,7 @@ from drivers.ardrone2.errors import DriverError, LinkError, NavdataError
 from drivers.ardrone2.navdata import NAVDATA_START, CtrlState, DroneState, Navdata, parse_navdata
 from drivers.ardrone2.pave import PaveFramer
 from drivers.ardrone2.settings import DriverPorts, DriverSettings
-from drivers.ardrone2.video import H264Decoder, VideoFrame
+from drivers.ardrone2.video import H264Decoder, ThreadedDecoder, VideoFrame, receive_pictures
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -208,6 +208,7 @@ class Drone:
         self._setpoint_at = 0.0
         self.framer = PaveFramer()
         self.decoder = H264Decoder()
+        self._decode_thread = ThreadedDecoder(self.decoder)  # H.264 never runs on the event loop
 
     # --- lifecycle ---
 
@@ -251,6 +252,7 @@ class Drone:
         for task in tasks:
             task.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
+        await self._decode_thread.close()
         for transport in (self._at, self._nav):
             if transport is not None:
                 transport.close()
@@ -561,7 +563,6 @@ class Drone:
             self._rehandshake = None
 
     async def _video_loop(self) -> None:
-        loop = asyncio.get_running_loop()
         while True:
             try:
                 reader, writer = await asyncio.open_connection(self.host, self.ports.video)
@@ -570,16 +571,11 @@ class Drone:
                 continue
             self.stats.video_connects += 1
             self.framer.reset()
-            self.decoder.reset()
+            await self._decode_thread.reset()
             try:
-                while chunk := await reader.read(65536):
-                    received_at = loop.time()
-                    self.stats.video_bytes += len(chunk)
-                    for frame in self.framer.feed(chunk):
-                        for picture in self.decoder.decode(frame, received_at):
-                            self._video_fanout.publish(picture)
-                        await asyncio.sleep(0)  # let control run between frames of a burst
-                    self._update_video_stats()
+                async with contextlib.aclosing(receive_pictures(reader, self.framer, self._decode_thread, self._on_video_chunk)) as pictures:
+                    async for picture in pictures:
+                        self._video_fanout.publish(picture)
             except OSError:
                 pass
             finally:
@@ -587,6 +583,10 @@ class Drone:
                 with contextlib.suppress(OSError, asyncio.TimeoutError):
                     await asyncio.wait_for(writer.wait_closed(), 1.0)
             await asyncio.sleep(_RECONNECT_S)
+
+    def _on_video_chunk(self, size: int) -> None:
+        self.stats.video_bytes += size
+        self._update_video_stats()
 
     def _update_video_stats(self) -> None:
         self.stats.video_frames = self.framer.stats.frames
