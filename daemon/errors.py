@@ -1,5 +1,7 @@
 """Named errors that reach the user as one line, never as a traceback."""
 
+from pydantic import ValidationError
+
 
 class HelideckError(Exception):
     """Base of every error the command line reports as ``helideck: error: <message>``."""
@@ -11,3 +13,12 @@ class ConfigError(HelideckError):
 
 class CommandError(HelideckError):
     """A command was given bad input (a file that does not exist, a malformed argument)."""
+
+
+def format_validation_error(error: ValidationError, source: str) -> str:
+    """One line per problem, ``source: key 'a.b': message``, so a bad value names its key."""
+    problems = []
+    for item in error.errors():
+        key = ".".join(str(part) for part in item["loc"]) or "<root>"
+        problems.append(f"{source}: key {key!r}: {item['msg']}")
+    return "; ".join(problems)

@@ -15,7 +15,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from daemon.control.settings import ControlSettings, LandingSettings, PlannerSettings, SafetySettings
-from daemon.errors import ConfigError
+from daemon.errors import ConfigError, format_validation_error
 from daemon.gamepad import GamepadSettings
 from daemon.recorder import RecorderSettings
 from daemon.runtime_settings import DaemonSettings
@@ -68,15 +68,6 @@ def default_config_path() -> Path:
         return Path(env)
     local = Path.cwd() / "config.toml"
     return local if local.is_file() else REPO_CONFIG
-
-
-def format_validation_error(error: ValidationError, source: str) -> str:
-    """One line per problem: ``source: key 'a.b': message``."""
-    problems = []
-    for item in error.errors():
-        key = ".".join(str(part) for part in item["loc"]) or "<root>"
-        problems.append(f"{source}: key {key!r}: {item['msg']}")
-    return "; ".join(problems)
 
 
 def parse_settings(data: dict[str, Any], source: str = "config") -> Settings:

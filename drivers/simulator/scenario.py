@@ -15,7 +15,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from daemon.errors import HelideckError
+from daemon.errors import HelideckError, format_validation_error
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
@@ -133,14 +133,6 @@ class Scenario(_Section):
         return math.radians(self.start.yaw_deg)
 
 
-def _format(error: ValidationError, source: str) -> str:
-    problems = []
-    for item in error.errors():
-        key = ".".join(str(part) for part in item["loc"]) or "<root>"
-        problems.append(f"{source}: key {key!r}: {item['msg']}")
-    return "; ".join(problems)
-
-
 def scenario_path(name_or_path: str | Path) -> Path:
     """A bundled scenario by name (``default``, ``wind``...) or a file path."""
     candidate = Path(name_or_path)
@@ -157,7 +149,7 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
     try:
         return Scenario.model_validate(data)
     except ValidationError as error:
-        raise ScenarioError(_format(error, source)) from None
+        raise ScenarioError(format_validation_error(error, source)) from None
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
