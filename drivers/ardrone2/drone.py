@@ -1,8 +1,8 @@
 """The typed asyncio API of one AR.Drone 2.0: ``async with Drone(settings) as drone: ...``.
 
 Entering the context opens the four channels and runs the SDK's start
-sequence (navdata bootstrap → multiconfig session → navdata mode → camera,
-each CONFIG confirmed by the command-ack bit and cleared with
+sequence (navdata bootstrap → multiconfig session → navdata mode → camera
+→ the ``[driver.drone_config]`` control limits, each CONFIG confirmed by the command-ack bit and cleared with
 ``AT*CTRL=5``). From then on a keep-alive coroutine resends REF and PCMD at
 ``keepalive_hz`` so the drone's 2 s watchdog never trips; commands that must
 not wait for the next tick (take-off, land, emergency) go on the wire at
@@ -553,6 +553,9 @@ class Drone:
         await self.set_config("general:navdata_demo", "TRUE" if settings.navdata_demo else "FALSE")
         await self.wait_for(lambda nav: DroneState.NAVDATA_BOOTSTRAP not in nav.state, settings.ack_timeout_s)
         await self.set_config("video:video_channel", str(settings.video_channel))
+        if settings.drone_config.apply:
+            for key, value in settings.drone_config.at_values().items():
+                await self.set_config(key, value)
 
     async def _redo_handshake(self) -> None:
         try:

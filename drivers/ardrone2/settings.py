@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from pydantic import BaseModel, ConfigDict, Field
 
 
@@ -13,6 +15,55 @@ class DriverPorts(BaseModel):
     navdata: int = Field(5554, ge=1, le=65535, description="UDP, navdata from the drone")
     video: int = Field(5555, ge=1, le=65535, description="TCP, PaVE/H.264")
     control: int = Field(5559, ge=1, le=65535, description="TCP, configuration file")
+
+
+class DroneConfig(BaseModel):
+    """The drone's own ``control:`` limits, set by AT*CONFIG right after the handshake (and after a drone restart).
+
+    Written down here rather than left at the drone's defaults because the
+    rest of helideck depends on them: a PCMD value is a *fraction* of these
+    maxima, so the controller's normalisation must read the same numbers the
+    drone flies by (use the SI properties), and the factory
+    ``control:altitude_max`` of 3 m is below the planner's search and
+    go-around climbs and the 5–10 m evaluations. Ranges are those the
+    firmware accepts (SDK 2.0 developer guide).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    apply: bool = Field(True, description="false: leave the drone's own values alone (then they must match these)")
+    altitude_max_mm: int = Field(10000, ge=500, le=100_000, description="control:altitude_max; the drone will not climb above it (factory 3000)")
+    euler_angle_max_deg: float = Field(12.0, gt=0, le=29.5, description="control:euler_angle_max: tilt at PCMD roll/pitch ±1 (SDK default 12°)")
+    control_vz_max_mm_s: float = Field(700.0, ge=200, le=2000, description="control:control_vz_max: climb rate at gaz ±1 (SDK default 700 mm/s)")
+    control_yaw_deg_s: float = Field(100.0, ge=40.5, le=350, description="control:control_yaw: yaw rate at yaw ±1 (SDK default 100°/s)")
+
+    @property
+    def altitude_max(self) -> float:
+        """m"""
+        return self.altitude_max_mm / 1000.0
+
+    @property
+    def euler_angle_max(self) -> float:
+        """rad: the tilt a PCMD roll or pitch of ±1 asks for"""
+        return math.radians(self.euler_angle_max_deg)
+
+    @property
+    def vz_max(self) -> float:
+        """m/s: the climb rate a PCMD gaz of ±1 asks for"""
+        return self.control_vz_max_mm_s / 1000.0
+
+    @property
+    def yaw_rate_max(self) -> float:
+        """rad/s: the yaw rate a PCMD yaw of ±1 asks for"""
+        return math.radians(self.control_yaw_deg_s)
+
+    def at_values(self) -> dict[str, str]:
+        """``key → value`` as AT*CONFIG carries them (the SDK's units: mm, rad, mm/s, rad/s)."""
+        return {
+            "control:altitude_max": str(self.altitude_max_mm),
+            "control:euler_angle_max": f"{self.euler_angle_max:.6f}",
+            "control:control_vz_max": f"{self.control_vz_max_mm_s:.6f}",
+            "control:control_yaw": f"{self.yaw_rate_max:.6f}",
+        }
 
 
 class DriverSettings(BaseModel):
@@ -35,4 +86,5 @@ class DriverSettings(BaseModel):
     application_id: str = Field("d87f7e0c", pattern=r"^[0-9a-f]{8}$")
     video_queue: int = Field(2, ge=1, le=64, description="decoded frames buffered per consumer; older ones are dropped")
     navdata_queue: int = Field(8, ge=1, le=1024, description="navdata packets buffered per consumer; older ones are dropped")
+    drone_config: DroneConfig = DroneConfig()
 

@@ -22,8 +22,6 @@ name = "{name}"
 position = [0.0, 0.0, 1.5]
 flying = true
 battery_percent = {battery}
-[drone_config]
-"control:altitude_max" = "10000"
 """
 
 
@@ -76,8 +74,6 @@ name = "dropout-mid-descent"
 [start]
 position = [0.0, 0.0, 3.0]
 flying = true
-[drone_config]
-"control:altitude_max" = "10000"
 [[events]]
 kind = "video_dropout"
 start_s = {dropout_s}

@@ -19,8 +19,6 @@ name = "on-deck"
 [start]
 position = [0.0, 0.0, 0.0]
 flying = false
-[drone_config]
-"control:altitude_max" = "10000"  # room for the planner's go-around climb
 """
 
 pytestmark = pytest.mark.timeout(240)

@@ -23,6 +23,11 @@ async def test_handshake_config_takeoff_video_and_emergency_with_the_simulator(s
             config = await drone.read_config()
             assert config["video:video_channel"] == str(settings.driver.video_channel)
             assert config["general:navdata_demo"] == ("TRUE" if settings.driver.navdata_demo else "FALSE")
+            limits = settings.driver.drone_config
+            assert config["control:altitude_max"] == str(limits.altitude_max_mm) != "3000"  # not the factory ceiling
+            assert sim.sim.limits.altitude_max == pytest.approx(limits.altitude_max)
+            assert sim.sim.limits.euler_angle_max == pytest.approx(limits.euler_angle_max, abs=1e-6)
+            assert sim.sim.limits.vz_max == pytest.approx(limits.vz_max) and sim.sim.limits.yaw_rate_max == pytest.approx(limits.yaw_rate_max, abs=1e-6)
             await drone.takeoff()
             await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 15.0)
             frames = []

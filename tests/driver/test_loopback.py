@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import math
 import time
 import tomllib
 
@@ -39,6 +40,10 @@ async def test_handshake_configures_the_drone(driver_settings):
             "custom:application_id": driver_settings.application_id,
             "general:navdata_demo": "TRUE",
             "video:video_channel": "1",
+            "control:altitude_max": "10000",  # the factory 3000 mm would cap the planner's climbs
+            "control:euler_angle_max": "0.209440",
+            "control:control_vz_max": "700.000000",
+            "control:control_yaw": "1.745329",
         }
         commands = [c for _, c in peer.commands()]
         configs = [i for i, c in enumerate(commands) if isinstance(c, at.Config)]
@@ -49,8 +54,30 @@ async def test_handshake_configures_the_drone(driver_settings):
         for first, second in zip(configs, configs[1:]):
             between = commands[first:second]
             assert any(isinstance(c, at.Ctrl) and c.mode == at.CTRL_MODE_ACK for c in between)
-        assert drone.stats.configs_acked == 5
+        assert drone.stats.configs_acked == 9
         assert drone.latest is not None and DroneState.NAVDATA_DEMO in drone.latest.state
+
+
+async def test_drone_config_is_applied_as_configured_or_left_alone(driver_settings):
+    custom = driver_settings.drone_config.model_copy(update={"altitude_max_mm": 6000, "euler_angle_max_deg": 20.0, "control_yaw_deg_s": 200.0})
+    async with FakeDrone() as peer, Drone(driver_settings.model_copy(update={"drone_config": custom}), host="127.0.0.1", ports=peer.ports):
+        assert peer.state.configs["control:altitude_max"] == "6000"
+        assert float(peer.state.configs["control:euler_angle_max"]) == pytest.approx(math.radians(20.0), abs=1e-6)
+        assert float(peer.state.configs["control:control_yaw"]) == pytest.approx(math.radians(200.0), abs=1e-6)
+    untouched = driver_settings.drone_config.model_copy(update={"apply": False})
+    async with FakeDrone() as peer, Drone(driver_settings.model_copy(update={"drone_config": untouched}), host="127.0.0.1", ports=peer.ports) as drone:
+        assert not any(key.startswith("control:") for key in peer.state.configs) and drone.stats.configs_acked == 5
+
+
+@pytest.mark.parametrize("key, value", [("altitude_max_mm", 100), ("euler_angle_max_deg", 45.0), ("control_vz_max_mm_s", 5000.0), ("control_yaw_deg_s", 10.0)])
+def test_drone_config_out_of_the_firmware_range_is_refused_by_name(key, value):
+    from daemon.errors import ConfigError
+    from daemon.settings import parse_settings
+
+    data = tomllib.loads((REPO / "config.toml").read_text(encoding="utf-8"))
+    data["driver"]["drone_config"][key] = value
+    with pytest.raises(ConfigError, match=rf"driver\.drone_config\.{key}"):
+        parse_settings(data, "config.toml")
 
 
 async def test_keepalive_rate_and_sequence_monotonicity(driver_settings):
