@@ -150,6 +150,7 @@ class FlightDaemon(FlightDaemonApi):
         self._core_seen = 0
         self._last_move: tuple | None = None
         self._raw_jpeg_t = -math.inf
+        self._latest_frame: np.ndarray | None = None  # newest raw camera picture (the console's tuning panel)
         self._frame_encoding = False
         self.rates = {name: RateMeter() for name in ("navdata", "video", "vision", "control", "telemetry")}
         self.emergency_sent_at: float | None = None
@@ -270,6 +271,7 @@ class FlightDaemon(FlightDaemonApi):
     async def _video_loop(self) -> None:
         async for frame in self.drone.video():
             t = frame.received_at or self._now()
+            self._latest_frame = frame.image
             self.rates["video"].tick(t)
             flu = self._nav.flu if self._nav is not None else None
             meta = FrameMeta(frame.frame_number, t, flu.roll if flu else 0.0, flu.pitch if flu else 0.0)
@@ -657,6 +659,15 @@ class FlightDaemon(FlightDaemonApi):
         self.core.external_velocity(command.vx, command.vy, command.vz, math.radians(command.yaw_rate_deg_s), command.hold_s, self._now())
         if self.recorder is not None:
             self.recorder.record(rec.COMMAND_TOPIC, self._now(), {"command": "external_velocity", **command.model_dump()})
+
+    def latest_frame(self) -> np.ndarray | None:
+        """A copy of the newest raw BGR camera picture (None before the first): the console's Capture and live masks.
+
+        A copy, so whatever the caller does with it never reaches the picture
+        the vision worker and the recorder were handed.
+        """
+        frame = self._latest_frame
+        return None if frame is None else frame.copy()
 
     def recording_path(self) -> Path | None:
         return self.recorder.path if self.recorder is not None else None

@@ -7,11 +7,12 @@ import asyncio
 import contextlib
 import gc
 import signal
+from pathlib import Path
 
 from pydantic import ValidationError
 
 from daemon.errors import CommandError, ConfigError
-from daemon.settings import format_validation_error, load_settings
+from daemon.settings import default_config_path, format_validation_error, load_settings
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -81,6 +82,8 @@ async def _main(args: argparse.Namespace, settings, web, simulated: bool) -> int
 
             token = resolve_token(web)
             app = create_app(daemon, web, token=token, pad=settings.pad)
+            # The file this daemon was started with: the Tuning tab saves colour profiles into it, never elsewhere.
+            app.state.config_path = Path(args.config).resolve() if args.config else default_config_path()
 
             def listening(port: int) -> None:
                 host = f"[{web.host}]" if ":" in web.host else web.host
