@@ -123,7 +123,7 @@ class FlightCore:
         self._external: tuple[float, float, float, float] | None = None
         self._external_until = -math.inf
         self._pending: dict[str, str] = {}  # one-shot command → reason
-        self._safety: str | None = None  # active safety override, e.g. "hover: navdata lost"
+        self._safety: str | None = None  # the active safety rule, e.g. "hover: navdata lost" (no figures: compared per tick)
         self._land_sent = False
         self._last_tick: float | None = None
         self._last_actions = Actions()
@@ -332,16 +332,17 @@ class FlightCore:
 
         # Safety rules by timestamps, before any mode logic.
         nav_age = None if self._nav_t is None else t - self._nav_t
-        override: str | None = None
+        override: str | None = None  # the text shown this tick (it may carry a growing age)...
+        rule: str | None = None  # ...and the rule that produced it: only a change of rule is a transition
         if nav_age is not None and nav_age >= s.navdata_land_s:
-            override = f"land: navdata lost {nav_age:.1f} s"
+            rule, override = "land: navdata lost", f"land: navdata lost {nav_age:.1f} s"
         elif nav_age is not None and nav_age >= s.navdata_hover_s:
-            override = f"hover: navdata lost {nav_age:.1f} s"
+            rule, override = "hover: navdata lost", f"hover: navdata lost {nav_age:.1f} s"
         elif self._battery is not None and self._battery < s.battery_land_percent and self.flying:
-            override = f"land: battery {self._battery:.0f} % below {s.battery_land_percent:.0f} %"
-        if override != self._safety:
-            self._log(t, "safety", self._safety or "OK", override or "OK", override or "condition cleared")
-            self._safety = override
+            rule, override = "land: battery low", f"land: battery {self._battery:.0f} % below {s.battery_land_percent:.0f} %"
+        if rule != self._safety:
+            self._log(t, "safety", self._safety or "OK", rule or "OK", override or "condition cleared")
+            self._safety = rule
         if override is not None:
             warnings.append(override)
             self._warnings = tuple(warnings)
