@@ -21,7 +21,7 @@ import numpy as np
 
 from estimation.camera import CameraModel
 from estimation.geometry import PadGeometry
-from estimation.pose import from_level_plane
+from estimation.pose import from_level_plane, level_rotation
 
 TEMPLATE_TEXEL_M = 0.002
 
@@ -66,6 +66,7 @@ class PolarGrid:
     angles: np.ndarray
     arrow_rows: np.ndarray  # boolean per radius: in the arrow annulus
     xy: tuple[np.ndarray, np.ndarray]  # pad-plane x and y of every sample (radii × angles)
+    points: np.ndarray  # the same samples as an (N, 1, 2) float32 list, for one perspective transform
 
 
 @lru_cache(maxsize=32)
@@ -77,7 +78,58 @@ def polar_grid(pad: PadGeometry, bins: int, radial_step: float) -> PolarGrid:
     radii = np.concatenate((inner, arrow))
     angles = np.arange(bins) * (2 * math.pi / bins)
     xy = (radii[:, None] * np.cos(angles)[None, :], radii[:, None] * np.sin(angles)[None, :])
-    return PolarGrid(radii, angles, np.concatenate((np.zeros(len(inner), bool), np.ones(len(arrow), bool))), xy)
+    points = np.stack((xy[0].ravel(), xy[1].ravel()), axis=1).astype(np.float32).reshape(-1, 1, 2)
+    return PolarGrid(radii, angles, np.concatenate((np.zeros(len(inner), bool), np.ones(len(arrow), bool))), xy, points)
+
+
+@dataclass(frozen=True)
+class _ZoneTemplate:
+    """One zone's zero-mean template rows with the spectra every frame's correlation needs (cached)."""
+
+    rows: np.ndarray  # zero-mean template, float64 (radii of the zone × bins)
+    spectrum: np.ndarray  # rfft of ``rows`` along the angle
+    energy_spectrum: np.ndarray  # rfft of ``rows²``, for partly visible zones
+    energy: float  # sum of ``rows²``, for fully visible zones
+
+
+@lru_cache(maxsize=64)
+def _zone_templates(pad: PadGeometry, bins: int, radial_step: float, blur_m: float) -> tuple[_ZoneTemplate, _ZoneTemplate]:
+    """(arrow zone, H zone) templates, prepared once per grid and blur so a frame only transforms its samples."""
+    grid = polar_grid(pad, bins, radial_step)
+    out = []
+    for tmpl, rows in zip(_template(pad, bins, radial_step, blur_m), (grid.arrow_rows, ~grid.arrow_rows)):
+        t = _zero_mean_rows(tmpl[rows].astype(np.float64))
+        out.append(_ZoneTemplate(t, np.fft.rfft(t, axis=1), np.fft.rfft(t * t, axis=1), float((t**2).sum())))
+    return out[0], out[1]
+
+
+def _grid_pixels(grid: PolarGrid, scale: float, tx: float, ty: float, roll: float, pitch: float, camera: CameraModel) -> tuple[np.ndarray, np.ndarray] | None:
+    """Pixel maps (x, y; float32, radii × angles) of the polar samples, or None if any ray misses the ground.
+
+    Without lens distortion, pad plane → pixels is one homography (similarity, level rotation, K), so
+    a single perspective transform replaces the general per-point projection.
+    """
+    shape = grid.xy[0].shape
+    r = level_rotation(roll, pitch, camera)
+    # rays = (s·p + t, -1) · R_YC  =  (p, 1) · m
+    m = np.empty((3, 3))
+    m[0] = scale * r[0]
+    m[1] = scale * r[1]
+    m[2] = tx * r[0] + ty * r[1] - r[2]
+    reach = float(grid.radii[-1])
+    lowest_depth = m[2, 2] - reach * math.hypot(m[0, 2], m[1, 2])  # smallest ray depth over the sampled disc
+    if (camera.distortion and np.any(camera.dist_coeffs)) or lowest_depth <= 1e-9:
+        px, py = grid.xy
+        w = np.empty((px.size, 2))
+        w[:, 0] = scale * px.ravel() + tx
+        w[:, 1] = scale * py.ravel() + ty
+        pix = from_level_plane(w, camera, roll, pitch)
+        if not np.all(np.isfinite(pix)):
+            return None
+        return pix[:, 0].reshape(shape).astype(np.float32), pix[:, 1].reshape(shape).astype(np.float32)
+    homography = camera.matrix @ m.T
+    pix = cv2.perspectiveTransform(grid.points, homography).reshape(shape[0], shape[1], 2)
+    return np.ascontiguousarray(pix[:, :, 0]), np.ascontiguousarray(pix[:, :, 1])
 
 
 @lru_cache(maxsize=64)
@@ -136,40 +188,43 @@ def correlate_yaw(
     # Blur the template like one pixel blurs the pad (quantised in half-octaves so templates are cached).
     blur = 0.5 * float(2.0 ** (round(2 * math.log2(max(footprint, 1e-4))) / 2))
     grid = polar_grid(pad, bins, radial_step)
-    px, py = grid.xy
-    w = np.empty((px.size, 2))
-    w[:, 0] = scale * px.ravel() + tx
-    w[:, 1] = scale * py.ravel() + ty
-    pix = from_level_plane(w, camera, roll, pitch)
-    if not np.all(np.isfinite(pix)):
+    maps = _grid_pixels(grid, scale, tx, ty, roll, pitch, camera)
+    if maps is None:
         return None
+    mx, my = maps
     h, wd = orange_image.shape[:2]
-    inside = (pix[:, 0] >= 0) & (pix[:, 0] <= wd - 1) & (pix[:, 1] >= 0) & (pix[:, 1] <= h - 1)
-    mx = pix[:, 0].reshape(px.shape).astype(np.float32)
-    my = pix[:, 1].reshape(px.shape).astype(np.float32)
+    inside = (mx >= 0) & (mx <= wd - 1) & (my >= 0) & (my <= h - 1)
     obs_o = cv2.remap(orange_image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-    obs_w = cv2.remap(white_image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-    t_o, t_w = _template(pad, bins, radial_step, blur)
-    visible = inside.reshape(px.shape).astype(np.float64)
+    if white_image is orange_image:
+        obs_w = obs_o  # one evidence image for both zones: sample it once
+    else:
+        obs_w = cv2.remap(white_image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+    zones = _zone_templates(pad, bins, radial_step, blur)
+    all_visible = bool(inside.all())
+    visible = inside.astype(np.float64)
     score = np.zeros(bins)
     total = 0.0
-    for obs, tmpl, rows in ((obs_o, t_o, grid.arrow_rows), (obs_w, t_w, ~grid.arrow_rows)):
-        vis = visible[rows]
-        if vis.mean() < min_in_view:
-            continue  # too little of this zone (H or arrow annulus) in view to trust a match
-        count = np.maximum(vis.sum(axis=1, keepdims=True), 1.0)
-        # Zero-mean over the visible samples of each radius; unseen samples contribute nothing.
-        o = (obs[rows] - (obs[rows] * vis).sum(axis=1, keepdims=True) / count) * vis
-        t = _zero_mean_rows(tmpl[rows].astype(np.float64))
-        if vis.all():
-            norm = math.sqrt(float((o**2).sum()) * float((t**2).sum()))
+    for obs, zone, rows in ((obs_o, zones[0], grid.arrow_rows), (obs_w, zones[1], ~grid.arrow_rows)):
+        if all_visible:
+            o = obs[rows]
+            o = o - o.mean(axis=1, keepdims=True)
+            norm = math.sqrt(float((o**2).sum()) * zone.energy)
         else:
-            # Normalise against the template energy that falls on visible samples at each shift.
-            energy = np.fft.irfft(np.conj(np.fft.rfft(vis, axis=1)) * np.fft.rfft(t * t, axis=1), n=bins, axis=1).sum(axis=0)
-            norm = np.sqrt(np.maximum(energy, 1e-12) * float((o**2).sum()))
+            vis = visible[rows]
+            if vis.mean() < min_in_view:
+                continue  # too little of this zone (H or arrow annulus) in view to trust a match
+            count = np.maximum(vis.sum(axis=1, keepdims=True), 1.0)
+            # Zero-mean over the visible samples of each radius; unseen samples contribute nothing.
+            o = (obs[rows] - (obs[rows] * vis).sum(axis=1, keepdims=True) / count) * vis
+            if vis.all():
+                norm = math.sqrt(float((o**2).sum()) * zone.energy)
+            else:
+                # Normalise against the template energy that falls on visible samples at each shift.
+                energy = np.fft.irfft(np.conj(np.fft.rfft(vis, axis=1)) * zone.energy_spectrum, n=bins, axis=1).sum(axis=0)
+                norm = np.sqrt(np.maximum(energy, 1e-12) * float((o**2).sum()))
         if np.all(np.asarray(norm) <= 1e-9):
             continue
-        spec = np.conj(np.fft.rfft(o, axis=1)) * np.fft.rfft(t, axis=1)
+        spec = np.conj(np.fft.rfft(o, axis=1)) * zone.spectrum
         score += np.fft.irfft(spec.sum(axis=0), n=bins) / norm
         total += 1.0
     if total == 0:
@@ -186,6 +241,6 @@ def correlate_yaw(
     margin = float(mid - score[window].max())
     alternative = float(window[int(np.argmax(score[window]))]) * step
     # Peak sharpness → uncertainty: residual correlation noise over the curvature.
-    noise = float(np.std(score - np.roll(score, 1))) / math.sqrt(2)
+    noise = float(np.std(np.diff(score, prepend=score[-1]))) / math.sqrt(2)
     sigma = step * max(0.05, noise / max(-curvature, 1e-9)) if curvature < 0 else math.pi
     return YawMeasurement(math.remainder(yaw, 2 * math.pi), float(sigma), float(mid), margin, math.remainder(alternative, 2 * math.pi))
