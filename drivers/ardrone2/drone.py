@@ -16,7 +16,10 @@ knows whether the drone is in the air, a REF either way could be wrong (a
 REF without the take-off bit lands a flying drone, one with it takes off a
 landed one). Meanwhile only COMWDG and the handshake's packets are sent.
 The first packet's state is adopted: a drone already flying keeps REF's
-take-off bit set until the caller asks it to land.
+take-off bit set until the caller asks it to land. After a link loss REF
+pauses the same way (PCMD goes on) until navdata returns, so a drone that
+rebooted on the ground is not taken off again by a held bit; an explicit
+command (land, take-off, emergency) goes out at once regardless.
 
 Emergency uses REF bit 8, which the drone treats as a toggle on its rising
 edge: the driver holds the bit until navdata reports the EMERGENCY state,
@@ -413,10 +416,13 @@ class Drone:
                 self._ref_emergency_sent = bool(int(command[command.rindex(b",") + 1:-1]) & at.REF_EMERGENCY)
 
     def _keepalive_commands(self) -> list[bytes]:
-        if not self._ref_live:
-            return [self._encoder.comwdg()]  # keeps the drone's watchdog fed without touching its flight state
+        if not self._ref_live and not self._handshake_done:
+            return [self._encoder.comwdg()]  # connecting: feed the watchdog without touching the flight state
         loop = asyncio.get_running_loop()
-        commands = [self._encoder.ref(takeoff=self._takeoff_bit, emergency=self._emergency_toggle)]
+        if self._ref_live:
+            commands = [self._encoder.ref(takeoff=self._takeoff_bit, emergency=self._emergency_toggle)]
+        else:  # link lost: no REF until navdata says what the drone does now (it may have rebooted on the ground)
+            commands = [self._encoder.comwdg()]
         setpoint = self._setpoint
         if setpoint is not None and loop.time() - self._setpoint_at > self.settings.command_timeout_s:
             setpoint = self._setpoint = None
@@ -461,6 +467,8 @@ class Drone:
             if self._link_up and self._last_navdata_at is not None and now - self._last_navdata_at > timeout:
                 self._link_up = False
                 self._last_sequence = None  # the drone may restart its count
+                if not self._emergency_toggle:  # a held emergency bit stays on the wire regardless
+                    self._ref_live = False  # re-adopt the drone's state from the next navdata
                 self.stats.link_losses += 1
                 self._link_fanout.publish(LinkLost(now, now - self._last_navdata_at))
             if not self._link_up and self._handshake_done and now - last_start >= self.settings.handshake_retry_s:
@@ -496,7 +504,9 @@ class Drone:
             self._emergency_toggle = False
             self._emergency_target = None
         if self._handshake_done and DroneState.NAVDATA_BOOTSTRAP in nav.state and self._rehandshake is None:
-            # the drone restarted its navdata server (reboot, Wi-Fi drop): configure it again
+            # the drone restarted its navdata server (reboot, Wi-Fi drop): adopt its state afresh (a rebooted
+            # drone is on the ground and must not take off again on a held bit), then configure it again
+            self._adopt(nav)
             self._rehandshake = asyncio.create_task(self._redo_handshake(), name="ardrone2-rehandshake")
         for waiter in list(self._waiters):
             if not waiter.future.done() and waiter.predicate(nav):

@@ -55,6 +55,23 @@ async def test_a_landed_peer_gets_no_take_off_bit(driver_settings):
         assert not peer.state.flying and not drone.joined_airborne
 
 
+async def test_a_drone_that_restarted_on_the_ground_is_not_taken_off_again(driver_settings):
+    async with FakeDrone() as peer, Drone(driver_settings, host="127.0.0.1", ports=peer.ports) as drone:
+        await drone.takeoff()
+        await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 2.0)
+        peer.navdata_paused = True  # a reboot: silence, then on the ground with navdata back in bootstrap mode
+        await asyncio.sleep(0.8)
+        assert not drone.link_up
+        peer.state.flying = False
+        peer.state.bootstrap = True
+        await asyncio.sleep(0.3)
+        assert not peer.state.flying, "a REF with the take-off bit reached the drone while its state was unknown"
+        peer.navdata_paused = False
+        await drone.wait_for(lambda nav: DroneState.NAVDATA_BOOTSTRAP not in nav.state, 3.0)  # configured again
+        await asyncio.sleep(0.3)
+        assert not peer.state.flying and not _refs(peer)[-1][1].takeoff
+
+
 async def test_joining_the_simulator_in_the_air_keeps_it_flying(settings):
     from drivers.simulator.scenario import parse_scenario
     from drivers.simulator.server import SimServer
