@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -46,8 +47,15 @@ def normalized_points(pixels: np.ndarray, camera: CameraModel) -> np.ndarray:
 
 
 def level_rotation(roll: float, pitch: float, camera: CameraModel) -> np.ndarray:
-    """R_YC: camera vectors expressed in the level, yaw-free frame Y."""
-    return rot_y(pitch) @ rot_x(roll) @ camera.r_bc
+    """R_YC: camera vectors expressed in the level, yaw-free frame Y (read-only; one frame asks for it often)."""
+    return _level_rotation(float(roll), float(pitch), camera)
+
+
+@lru_cache(maxsize=16)
+def _level_rotation(roll: float, pitch: float, camera: CameraModel) -> np.ndarray:
+    r = rot_y(pitch) @ rot_x(roll) @ camera.r_bc
+    r.flags.writeable = False
+    return r
 
 
 def to_level_plane(pixels: np.ndarray, camera: CameraModel, roll: float, pitch: float) -> np.ndarray:
@@ -144,16 +152,16 @@ def fit_circle(
         params = np.array([math.sqrt(r2) / radius_m, tx, ty])
     jac = np.empty((len(w), 3))
     jac[:, 0] = -radius_m
+    d = np.empty_like(w)
     for _ in range(iterations):
-        d = w - params[1:]
+        np.subtract(w, params[1:], out=d)
         dist = np.hypot(d[:, 0], d[:, 1])
         res = dist - params[0] * radius_m
-        safe = np.maximum(dist, 1e-12)
-        jac[:, 1] = -d[:, 0] / safe
-        jac[:, 2] = -d[:, 1] / safe
-        jw = jac * wt[:, None]
+        np.divide(d, -np.maximum(dist, 1e-12)[:, None], out=jac[:, 1:])
+        jw = jac if weights is None else jac * wt[:, None]
+        rw = res if weights is None else res * wt
         try:
-            step = np.linalg.solve(jw.T @ jw, -(jw.T @ (res * wt)))
+            step = np.linalg.solve(jw.T @ jw, -(jw.T @ rw))
         except np.linalg.LinAlgError:
             raise PoseSolveError("edge points do not determine a circle") from None
         params = params + step
