@@ -2,8 +2,8 @@
 
 Entering the context opens the four channels and runs the SDK's start
 sequence (navdata bootstrap → multiconfig session → navdata mode → camera
-→ the ``[driver.drone_config]`` control limits, each CONFIG confirmed by the command-ack bit and cleared with
-``AT*CTRL=5``). From then on a keep-alive coroutine resends REF and PCMD at
+→ the ``[driver.drone_config]`` control limits, each CONFIG confirmed by
+the command-ack bit and cleared with ``AT*CTRL=5``). From then on a keep-alive coroutine resends REF and PCMD at
 ``keepalive_hz`` so the drone's 2 s watchdog never trips; commands that must
 not wait for the next tick (take-off, land, emergency) go on the wire at
 once. Navdata and decoded video are handed to every consumer through a small
@@ -514,12 +514,14 @@ class Drone:
         self._navdata_fanout.publish(nav)
 
     def _adopt(self, nav: Navdata) -> None:
-        """First navdata: REF follows the drone's own state, so joining a flying drone does not land it."""
-        self._joined_airborne = airborne(nav) and DroneState.EMERGENCY not in nav.state
-        self._takeoff_bit = self._joined_airborne
+        """First navdata (again after a loss): REF follows the drone's own state, so joining a flying drone does not land it."""
+        flying = airborne(nav) and DroneState.EMERGENCY not in nav.state
+        if not self._handshake_done:
+            self._joined_airborne = flying
+        self._takeoff_bit = flying
         self._ref_live = True
-        if self._joined_airborne:
-            log.info("joined a drone already in the air: holding REF's take-off bit")
+        if flying:
+            log.info("navdata says the drone is in the air: holding REF's take-off bit")
 
     async def _wait(self, predicate: Callable[[Navdata], bool], timeout_s: float, resend: Callable[[], None] | None, what: str) -> Navdata:
         """Wait for a navdata matching ``predicate``, calling ``resend`` now and every retry interval."""
