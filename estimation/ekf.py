@@ -62,7 +62,9 @@ class EkfSettings(BaseModel):
     reinit_after_rejects: int = Field(5, ge=1, description="consecutive rejected, mutually consistent fixes that restart the filter on vision")
     reinit_after_s: float = Field(1.0, gt=0, description="...and they must span at least this long (a false detection seldom persists)")
     init_fixes: int = Field(3, ge=1, description="consecutive consistent fixes needed to start (or restart) the filter")
-    init_window_s: float = Field(0.5, gt=0, description="s within which those fixes must fall")
+    init_window_s: float = Field(
+        2.5, gt=0, description="s within which those fixes must fall (long enough for init_fixes when vision is starved to ~1 fps)"
+    )
     reinit_spread: float = Field(0.15, gt=0, description="m; rejected fixes count as consistent when within this of each other")
     vision_min_height: float = Field(
         0.0, ge=0, description="m; below this ultrasound height fixes are ignored (the camera sees only part of the pad; dead reckoning bridges the last decimetres)"
@@ -174,7 +176,11 @@ class PadEkf:
         if self._x is None:
             # Start only on a consistent cluster of fixes: one 180°-flipped or ghost solution must not seed the filter.
             self._candidates = [f for f in self._candidates if fix.t - f.t <= self._s.init_window_s] + [fix]
-            if not _cluster(self._candidates[-self._s.init_fixes :], self._s.init_fixes, self._s.reinit_spread):
+            group = self._candidates[-self._s.init_fixes :]
+            # At a low vision rate the fixes are far apart in time: allow the motion navdata reports over their span.
+            speed = 0.0 if self._latest_nav is None else float(np.hypot(*np.asarray(self._latest_nav.velocity, dtype=float)[:2]))
+            spread = self._s.reinit_spread + 0.5 * speed * (group[-1].t - group[0].t)
+            if not _cluster(group, self._s.init_fixes, spread):
                 return False
             self._initialise(fix)
             self._candidates.clear()

@@ -17,8 +17,13 @@ to continue, and says why whenever it changes its mind:
 - GO_AROUND: target lost too long, estimate too uncertain or the drone left
   the cone above the pad — climb, then approach again (or search).
 - ABORT: landing abandoned (operator, or battery low → land where we are).
-- FALLBACK: too many go-arounds or the search timed out: hold a safe height
-  over the best estimate and wait for the operator; never a blind touchdown.
+- FALLBACK: too many go-arounds or the search timed out. Fly back over the
+  pad's estimated position and hold there at a safe height while the
+  estimate is sure enough (the pad back in view keeps it so); when it is
+  not, fly a bounded spiral about that position; after
+  ``fallback_timeout_s`` land where the drone is (PX4's precision-landing
+  fallback). Never an open-ended hover: over a moving deck the drone's own
+  optical-flow hover holds still over the *sea* and the ship sails away.
 """
 
 from __future__ import annotations
@@ -79,7 +84,8 @@ class AutonomousLanding:
         self._go_around_target: tuple[float, float, float] | None = None
         self._search_centre = np.zeros(2)
         self._search_started = 0.0
-        self._hold: tuple[float, float, float] | None = None
+        self._fallback_z: float | None = None
+        self._fallback_mode: str | None = None  # "hold" or "search": logged when it changes
         self._final_entered = 0.0
         self._last_setpoint = np.zeros(3)
         self._last_tick: float | None = None
@@ -113,6 +119,10 @@ class AutonomousLanding:
             self._final_entered = t
         if phase is Phase.HORIZONTAL_APPROACH:
             self._ramp_point = None
+        if phase is Phase.FALLBACK:
+            self._ramp_point = None
+            self._fallback_mode = None
+            self._spiral_started = None
 
     def start(self, t: float, estimate: FusedEstimate | None) -> None:
         acquired = estimate is not None and estimate.source is EstimateSource.VISION
@@ -360,19 +370,61 @@ class AutonomousLanding:
             self._search_centre = np.zeros(2)
             self._enter(t, Phase.SEARCH, "climbed out without the pad in view")
             return self._search(t, estimate, inputs)
-        if estimate is None:
-            return Guidance(GuidanceKind.MOVE, move=Move(0.0, 0.0, 0.5, 0.0))
         if t - self._entered > 10.0:
             self._enter(t, Phase.FALLBACK, "go-around climb did not complete in 10 s")
             return self._fallback(t, estimate, inputs)
+        if estimate is None:
+            return Guidance(GuidanceKind.MOVE, move=Move(0.0, 0.0, 0.5, 0.0))
         return self._setpoint(self._go_around_target)
 
     def _abort_hold(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         return Guidance.hover()
 
     def _fallback(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
+        s = self.settings
+        if t - self._entered >= s.fallback_timeout_s:
+            self._enter(t, Phase.ABORT, f"{s.fallback_timeout_s:.0f} s in FALLBACK without a landing: landing where we are")
+            self._committed_at = self._land_at = t
+            return Guidance.land()
         if estimate is None:
+            self._fallback_note(t, "hover", "no pad estimate at all: the drone's own hover until the timeout lands it")
             return Guidance.hover()
-        if self._hold is None:
-            self._hold = (float(estimate.position[0]), float(estimate.position[1]), max(float(estimate.position[2]), self.settings.approach_height))
-        return self._setpoint(self._hold)
+        if self._fallback_z is None:
+            self._fallback_z = min(max(float(estimate.position[2]), s.approach_height), s.search_height)
+        if self._ramp_point is None:
+            self._ramp_origin = np.array([float(estimate.position[0]), float(estimate.position[1]), self._fallback_z])
+        std = estimate.horizontal_std
+        if std <= s.fallback_max_std:
+            self._fallback_note(t, "hold", f"holding over the pad estimate (std {std:.2f} m)")
+            self._spiral_started = None
+            target = self._ramp(t, np.array([0.0, 0.0, self._fallback_z]), s.approach_speed)
+            return self._setpoint(tuple(float(v) for v in target), tuple(float(v) for v in self._ramp_velocity))
+        # The estimate has drifted too far to hold on: sweep a bounded spiral about where the pad should be.
+        self._fallback_note(t, "search", f"estimate std {std:.2f} m above {s.fallback_max_std} m: bounded search about the pad estimate")
+        if self._spiral_started is None:
+            self._spiral_started = t
+        elapsed = t - self._spiral_started
+        theta = math.sqrt(4.0 * math.pi * s.search_spiral_speed * elapsed / s.search_spiral_pitch)
+        radius = s.search_spiral_pitch * theta / (2.0 * math.pi)
+        if radius > s.search_max_radius:
+            self._spiral_started, theta, radius = t, 0.0, 0.0
+        self._ramp_point = None
+        self._ramp_origin = np.array([float(estimate.position[0]), float(estimate.position[1]), self._fallback_z])
+        return self._setpoint((radius * math.cos(theta), radius * math.sin(theta), self._fallback_z))
+
+    def _fallback_note(self, t: float, mode: str, reason: str) -> None:
+        """Log FALLBACK's own changes of behaviour (hold / search / hover), once each time it changes.
+
+        The first choice is added to the reason of the entry into FALLBACK
+        (made in the same tick, before anyone has read it): one line says why
+        and what now.
+        """
+        if mode == self._fallback_mode:
+            return
+        first = self._fallback_mode is None and self.transitions and self.transitions[-1].to_state == Phase.FALLBACK.value
+        self._fallback_mode = mode
+        if first:
+            entry = self.transitions[-1]
+            self.transitions[-1] = Transition(entry.t, entry.from_state, entry.to_state, f"{entry.reason}; {reason}")
+        else:
+            self.transitions.append(Transition(t, Phase.FALLBACK.value, Phase.FALLBACK.value, reason))

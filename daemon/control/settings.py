@@ -102,6 +102,8 @@ class LandingSettings(BaseModel):
     cone_min_radius: float = Field(0.5, gt=0, description="m; the cone's radius at the pad (so low hovering is not an abort)")
     go_around_climb: float = Field(1.0, gt=0, description="m climbed on GO_AROUND")
     max_go_arounds: int = Field(3, ge=0, description="after this many go-arounds → FALLBACK")
+    fallback_max_std: float = Field(0.5, gt=0, description="m; FALLBACK holds over the pad estimate while its std is below this, else searches about it")
+    fallback_timeout_s: float = Field(20.0, gt=0, description="s in FALLBACK before landing where the drone is (PX4's precision-landing fallback)")
     battery_min_percent: float = Field(15.0, ge=0, le=100, description="below this during approach → ABORT (land now, here)")
 
 

@@ -57,6 +57,7 @@ class RunResult:
     vision_frames: int = 0
     vision_fixes: int = 0
     wall_s: float = 0.0
+    max_offset_m: float = 0.0  # largest horizontal distance of the body from the pad centre after the landing started (truth, scoring only)
 
 
 class _Video:
@@ -129,6 +130,7 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
     frames = fixes = 0
     land_estimate_error: float | None = None
     result: RunResult | None = None
+    max_offset = 0.0
     try:
         while sim.time_s < max_time_s:
             due = sim.tick()
@@ -165,6 +167,9 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
                         land_estimate_error = float(math.hypot(fused.position[0] - truth.body_position_l[0], fused.position[1] - truth.body_position_l[1]))
                 for datagram in batch(_commands(at, actions, link)):
                     sim.apply(parse_at_datagram(datagram))
+            if started_at is not None and due.navdata:
+                body = sim.truth.body_position_l
+                max_offset = max(max_offset, float(math.hypot(body[0], body[1])))
             if sim.state.attached_to is not None and started_at is not None:
                 truth = sim.truth
                 error = float(math.hypot(truth.body_position_l[0], truth.body_position_l[1]))
@@ -187,6 +192,7 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
     if result is None:
         result = RunResult(seed, towards, False, False, None, None, None, land_estimate_error, core.phase, [tr.as_dict() for tr in core.transitions if tr.kind in ("planner", "safety")])
     result.vision_frames, result.vision_fixes = frames, fixes
+    result.max_offset_m = max_offset
     result.wall_s = time.perf_counter() - wall
     return result
 
