@@ -77,6 +77,9 @@ class EkfSettings(BaseModel):
     )
     history_s: float = Field(1.0, gt=0, description="how far back a late vision fix can be applied at its capture time")
     navdata_update_hz: float = Field(50.0, gt=0, description="navdata updates per second used (higher rates are decimated)")
+    navdata_reanchor_after: int = Field(
+        10, ge=1, description="consecutive gated-out navdata updates after which velocity and height are re-anchored on navdata (a fall or a crash outruns the model)"
+    )
     initial_velocity_std: float = Field(0.5, gt=0)
     initial_heave_std: float = Field(0.1, gt=0)
     initial_bias_std: float = Field(0.1, gt=0)
@@ -121,6 +124,7 @@ class PadEkf:
         self._counts = dict(vision_applied=0, vision_rejected=0, vision_too_old=0, navdata_applied=0, navdata_rejected=0, reinitialised=0)
         self._altitude: tuple[float, float] | None = None  # (t, body height over the deck by ultrasound)
         self._latest_nav: InertialSample | None = None
+        self._nav_rejects = 0  # consecutive gated-out navdata velocity/altitude updates
         omega = 2.0 * math.pi / settings.heave_period_s
         self._omega2 = omega * omega
         self._two_zeta_omega = 2.0 * settings.heave_damping * omega
@@ -223,6 +227,8 @@ class PadEkf:
         j[6, PSI] = 1.0
         position = np.array([x[PX], x[PY], x[ZD] - x[H]])
         velocity = np.array([x[VX], x[VY], x[VZD] - x[HV]])
+        if math.hypot(x[PX], x[PY]) < self._s.altitude_over_pad_radius and position[2] < self._s.altitude_offset:
+            position[2], velocity[2] = self._s.altitude_offset, max(float(velocity[2]), 0.0)  # the deck stops a prediction, as in _floor_on_deck
         age = t - self._last_vision_t
         source = EstimateSource.VISION if age <= self._s.vision_timeout_s else EstimateSource.DEAD_RECKONING
         return FusedEstimate(
@@ -353,6 +359,7 @@ class PadEkf:
         ok = self._update(np.asarray(sample.velocity, dtype=float), hx, h, r, s.navdata_gate)
         self._counts["navdata_applied" if ok else "navdata_rejected"] += 1
         over_deck = math.hypot(x[PX], x[PY]) < s.altitude_over_pad_radius
+        alt_ok = True
         if sample.altitude is not None and 0.0 < sample.altitude < s.altitude_max and over_deck:
             self._altitude = (sample.t, float(sample.altitude))
             # Height of the sensor above the deck: body height minus tilt effects are small at ±12°.
@@ -361,6 +368,49 @@ class PadEkf:
             alt_ok = self._update(np.array([sample.altitude]), np.array([self._x[ZD] - self._x[H]]), ha, np.array([[s.altitude_std**2]]), s.navdata_gate)
             if not alt_ok:
                 self._counts["navdata_rejected"] += 1
+        self._nav_rejects = 0 if ok and alt_ok else self._nav_rejects + 1
+        if self._nav_rejects >= s.navdata_reanchor_after:
+            self._reanchor(sample, over_deck)
+        self._floor_on_deck()
+
+    def _reanchor(self, sample: InertialSample, over_deck: bool) -> None:
+        """Navdata has disagreed with the model for a while (a fall after an emergency, a crash, a hand catch):
+        the gates would lock it out for good, so take its velocity (and ultrasound height) as they are."""
+        assert self._x is not None
+        s = self._s
+        c, sn = math.cos(self._x[PSI]), math.sin(self._x[PSI])
+        v = np.asarray(sample.velocity, dtype=float)
+        self._x[VX] = c * v[0] - sn * v[1] - self._x[BX]
+        self._x[VY] = sn * v[0] + c * v[1] - self._x[BY]
+        self._x[VZD] = v[2] + (self._x[HV] if s.navdata_vz_relative else 0.0)
+        rows = [VX, VY, VZD]
+        if over_deck and sample.altitude is not None and 0.0 < sample.altitude < s.altitude_max:
+            self._x[ZD] = float(sample.altitude) + self._x[H]
+            rows.append(ZD)
+        for i in rows:
+            self._p[i, :] = 0.0
+            self._p[:, i] = 0.0
+        for i in (VX, VY, VZD):
+            self._p[i, i] = s.velocity_std**2
+        if ZD in rows:
+            self._p[ZD, ZD] = s.altitude_std**2 + self._p[H, H]
+            self._p[ZD, H] = self._p[H, ZD] = self._p[H, H]  # zd - h is what the ultrasound measured
+        self._nav_rejects = 0
+        self._counts["reinitialised"] += 1
+
+    def _floor_on_deck(self) -> None:
+        """Over the deck the body cannot be below it: the body origin stands ``altitude_offset`` above the deck at
+        the lowest. A prediction through the deck (a fall, a hard touchdown) is stopped there, not reported
+        as a drone under the pad with a confident σ."""
+        assert self._x is not None
+        x = self._x
+        if math.hypot(x[PX], x[PY]) >= self._s.altitude_over_pad_radius:
+            return
+        floor = x[H] + self._s.altitude_offset
+        if x[ZD] < floor:
+            x[ZD] = floor
+            if x[VZD] < x[HV]:
+                x[VZD] = x[HV]  # resting on the deck: moving with it, not through it
 
     def _vision_covariance(self, fix: VisionFix) -> np.ndarray:
         r = np.asarray(fix.covariance, dtype=float).copy()
