@@ -68,6 +68,23 @@ def segment(hsv: np.ndarray, colour: HsvRange) -> np.ndarray:
     return mask
 
 
+def colour_window(image_bgr: np.ndarray, colour: HsvRange, margin_px: int, step: int = 2) -> tuple[slice, slice] | None:
+    """Rows and columns of the frame holding ``colour``, from a look at every ``step``-th pixel; None if none.
+
+    A blob big enough to matter always has sampled pixels, so widening their bounding box by
+    ``margin_px`` full-resolution pixels bounds all of it; the full-resolution colour work then
+    only runs inside that window (the 3-channel conversion and threshold dominate a frame's cost).
+    """
+    h, w = image_bgr.shape[:2]
+    small = cv2.resize(image_bgr, ((w + step - 1) // step, (h + step - 1) // step), interpolation=cv2.INTER_NEAREST)
+    x, y, bw, bh = cv2.boundingRect(segment(to_hsv(small), colour))
+    if bw == 0 or bh == 0:
+        return None
+    x0, y0 = max(0, x * step - margin_px), max(0, y * step - margin_px)
+    x1, y1 = min(w, (x + bw) * step + margin_px), min(h, (y + bh) * step + margin_px)
+    return slice(y0, y1), slice(x0, x1)
+
+
 def segment_all(hsv: np.ndarray, profile: HsvProfile) -> dict[str, np.ndarray]:
     """Masks of green, orange and white (thesis Fig. 4.3)."""
     return {name: segment(hsv, getattr(profile, name)) for name in ("green", "orange", "white")}

@@ -37,7 +37,7 @@ from estimation.features import (
 )
 from estimation.frames import wrap_angle
 from estimation.geometry import PadGeometry
-from estimation.hsv import HsvProfile, HsvRange, learn_range, segment, to_hsv
+from estimation.hsv import HsvProfile, HsvRange, colour_window, learn_range, segment, to_hsv
 from estimation.methods import PlanarFeature, arrow_method, corners_method, ellipse_method, thesis_position
 from estimation.pose import (
     PoseSolveError,
@@ -200,19 +200,26 @@ class DefaultPipeline:
         prm = self.params
         roll, pitch = attitude if attitude is not None else (0.0, 0.0)
         att_sigma = math.radians(prm.attitude_sigma_deg if attitude is not None else prm.free_tilt_sigma_deg)
-        hsv = to_hsv(image_bgr)
-        gray = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY)
-        disc = None
         profile = self.learned
+        # Colour and brightness are only needed where green can be: the relaxed box holds the strict one.
+        window = colour_window(image_bgr, _relaxed(profile.green), _WINDOW_MARGIN_PX)
+        if window is None:
+            return self._nothing("no green disc in view")
+        hsv = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2HSV)
+        gray = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2GRAY)
+        disc = None
+        strict_green = None
         for colour in (profile.green, _relaxed(profile.green)):
-            green = segment(hsv, colour)
+            green = _segment_in_window(hsv, window, colour)
+            if strict_green is None:
+                strict_green = green
             disc = self._find_disc(image_bgr, gray, green, roll, pitch)
             if disc is not None:
                 break
         region = disc.region if disc is not None else None
         if region is None:
             # Close above the pad the disc edge may be out of view: the H alone can still be used.
-            region = green_hull(segment(hsv, profile.green), prm.min_disc_area_px)
+            region = green_hull(strict_green, prm.min_disc_area_px)
         if region is None:
             return self._nothing("no green disc in view")
         # Everything after the green mask only looks inside the pad's region of the frame.
@@ -327,7 +334,7 @@ class DefaultPipeline:
         if yaw_observed:
             self._last, self._last_similarity = estimate, fused_sim
         if disc is not None and prm.adaptive.enabled and disc.rms_px < prm.adaptive.min_confidence_px and yaw_observed:
-            self._learn(hsv, fused_sim, roll, pitch)
+            self._learn(image_bgr, fused_sim, roll, pitch)
         features = self._features(disc, best_points, fused_sim, roll, pitch, yaw_observed, per_method)
         return VisionResult(estimate, per_method, features, self.name, "fused")
 
@@ -499,7 +506,7 @@ class DefaultPipeline:
         w_pts = to_level_plane(refined[agree], self.camera, roll, pitch)
         return model, w_pts
 
-    def _learn(self, hsv: np.ndarray, sim: Similarity, roll: float, pitch: float) -> None:
+    def _learn(self, image_bgr: np.ndarray, sim: Similarity, roll: float, pitch: float) -> None:
         """Re-learn the colour boxes from pixels the confident pose says are green, orange or white."""
         prm = self.params.adaptive
         px_per_m = sim.scale * self.focal
@@ -510,7 +517,7 @@ class DefaultPipeline:
             "white": self.pad.h_leg_width_y * px_per_m >= 4,
         }
         current = {"green": self.learned.green, "orange": self.learned.orange, "white": self.learned.white}
-        h, w = hsv.shape[:2]
+        h, w = image_bgr.shape[:2]
         for name, pts in self._colour_samples.items():
             if not wide[name]:
                 continue
@@ -519,7 +526,9 @@ class DefaultPipeline:
             pix = pix[(pix[:, 0] >= 0) & (pix[:, 0] <= w - 1) & (pix[:, 1] >= 0) & (pix[:, 1] <= h - 1)]
             if len(pix) < 20:
                 continue
-            values = hsv[np.rint(pix[:, 1]).astype(int), np.rint(pix[:, 0]).astype(int)]
+            # Converted here, per sampled pixel, because the frame's HSV only covers the green window.
+            bgr = image_bgr[np.rint(pix[:, 1]).astype(int), np.rint(pix[:, 0]).astype(int)]
+            values = cv2.cvtColor(bgr.reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
             current[name] = learn_range(values, current[name], prm.rate, prm.spread, prm.min_width)
         self.learned = HsvProfile(**current)
 
@@ -541,6 +550,28 @@ class DefaultPipeline:
             fused_centre=(float(centre[0]), float(centre[1])),
             fused_axis=axis,
         )
+
+
+_WINDOW_MARGIN_PX = 16  # beyond the green seen at half resolution: rim search, luma box and corner windows fit
+
+
+def _convert_in_window(image_bgr: np.ndarray, window: tuple[slice, slice], code: int) -> np.ndarray:
+    """``cvtColor`` of the frame inside ``window``, zeros elsewhere (full-frame coordinates stay valid)."""
+    h, w = image_bgr.shape[:2]
+    rows, cols = window
+    if rows.start == 0 and cols.start == 0 and rows.stop == h and cols.stop == w:
+        return cv2.cvtColor(image_bgr, code)
+    part = cv2.cvtColor(image_bgr[window], code)
+    out = np.zeros((h, w) + part.shape[2:], np.uint8)
+    out[window] = part
+    return out
+
+
+def _segment_in_window(hsv: np.ndarray, window: tuple[slice, slice], colour: HsvRange) -> np.ndarray:
+    """Full-frame mask of ``colour``, thresholded inside ``window`` only (nothing of it lies outside)."""
+    mask = np.zeros(hsv.shape[:2], np.uint8)
+    mask[window] = segment(hsv[window], colour)
+    return mask
 
 
 def _sample_bgr(image_bgr: np.ndarray, points: np.ndarray) -> np.ndarray:
