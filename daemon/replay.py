@@ -103,21 +103,18 @@ def replay(path: Path, settings, pipeline: str | None = None, profile: str | Non
     vision_vs_recorded, vision_vs_truth = ErrorStats(), ErrorStats()
     fused_vs_recorded, fused_vs_truth, recorded_fused_vs_truth = ErrorStats(), ErrorStats(), ErrorStats()
     frames = detections = recorded_detections = 0
-    attitude = (0.0, 0.0)
     cpu_s = 0.0
     for m in messages:
         if m.topic == rec.NAVDATA_TOPIC:
-            nav = navdata_from_record(m.payload, m.t)
-            if nav.flu is not None:
-                attitude = (nav.flu.roll, nav.flu.pitch)
-            core.on_navdata(nav, m.t)
+            core.on_navdata(navdata_from_record(m.payload, m.t), m.t)
         elif m.topic == rec.CAMERA_TOPIC:
             image = cv2.imdecode(np.frombuffer(rec.decode_jpeg_payload(m.payload), np.uint8), cv2.IMREAD_COLOR)
             if image is None:
                 continue
             frames += 1
             started = time.process_time()
-            result = vision.process(image, attitude, m.t)
+            # As the daemon does: the attitude at the frame's capture, a video latency before its reception.
+            result = vision.process(image, core.attitude_at(m.t - settings.ekf.video_latency_s) or (0.0, 0.0), m.t)
             cpu_s += time.process_time() - started
             core.on_vision(result, m.t)
             if result.estimate is not None:

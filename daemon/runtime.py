@@ -273,8 +273,7 @@ class FlightDaemon(FlightDaemonApi):
             t = frame.received_at or self._now()
             self._latest_frame = frame.image
             self.rates["video"].tick(t)
-            flu = self._nav.flu if self._nav is not None else None
-            meta = FrameMeta(frame.frame_number, t, flu.roll if flu else 0.0, flu.pitch if flu else 0.0)
+            meta = frame_meta(self.core, frame.frame_number, t, self.settings.ekf.video_latency_s)
             try:
                 self.worker.submit(frame.image, meta)
             except ValueError as error:
@@ -674,6 +673,14 @@ class FlightDaemon(FlightDaemonApi):
 
 
 # ---------------------------------------------------------------------- views
+
+
+def frame_meta(core: FlightCore, frame_number: int, received_t: float, video_latency_s: float) -> FrameMeta:
+    """The vision job for a frame received at ``received_t``: tilt compensation needs the attitude at *capture*,
+    ``video_latency_s`` earlier, not the attitude when the frame arrived (the drone may have rolled meanwhile)."""
+    attitude = core.attitude_at(received_t - video_latency_s)
+    roll, pitch = attitude if attitude is not None else (0.0, 0.0)  # no navdata yet: level, as the pipeline assumes
+    return FrameMeta(frame_number, received_t, roll, pitch)
 
 
 def _sticks(gamepad: Gamepad | None) -> tuple[float, float, float, float]:
