@@ -8,6 +8,8 @@ A hue interval whose ``low`` exceeds its ``high`` wraps through 0° (red).
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -108,9 +110,10 @@ def learn_range(
         return current
     samples = samples_hsv.reshape(-1, 3).astype(np.float64)
     hue = samples[:, 0] * (np.pi / 90.0)  # OpenCV H 0–180 → radians
-    mean_h = float(np.degrees(np.arctan2(np.sin(hue).mean(), np.cos(hue).mean()))) % 360.0
-    resultant = float(np.hypot(np.sin(hue).mean(), np.cos(hue).mean()))
-    std_h = float(np.degrees(np.sqrt(max(0.0, -2.0 * np.log(max(resultant, 1e-9))))))
+    sin_mean, cos_mean = float(np.sin(hue).mean()), float(np.cos(hue).mean())
+    mean_h = math.degrees(math.atan2(sin_mean, cos_mean)) % 360.0
+    resultant = math.hypot(sin_mean, cos_mean)
+    std_h = math.degrees(math.sqrt(max(0.0, -2.0 * math.log(max(resultant, 1e-9)))))
     s = samples[:, 1] / 2.55
     v = samples[:, 2] / 2.55
 

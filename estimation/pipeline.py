@@ -413,7 +413,7 @@ class DefaultPipeline:
         # The H.264 stream carries colour at half resolution, so the rim's size is read again from the
         # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
         # the colour edge, which the deck's brightness texture cannot pull sideways.
-        refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, params, roll, pitch)
+        refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, edge_w, params, roll, pitch)
         if refit is not None:
             params, edge_px, edge_w = refit
         radius_px = params[0] * self.pad.disc_radius * self.focal
@@ -422,7 +422,7 @@ class DefaultPipeline:
         region = hull_mask(contour, (h, w))
         return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
 
-    def _luma_refit(self, gray, box, edge_px, params, roll, pitch):
+    def _luma_refit(self, gray, box, edge_px, edge_w, params, roll, pitch):
         """Re-measure the rim on the full-resolution brightness step and refit the circle.
 
         Compressed video (H.264, 4:2:0) carries colour at half resolution and shifts it by up to half a
@@ -431,7 +431,7 @@ class DefaultPipeline:
         """
         x0, y0, x1, y1 = box
         luma = -gray[y0:y1, x0:x1].astype(np.float32)
-        w = to_level_plane(edge_px, self.camera, roll, pitch)
+        w = edge_w  # the colour edge's level-plane points, already mapped
         d = w - params[1:]
         n_w = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
         ahead = from_level_plane(w + n_w * (1.0 / self.focal), self.camera, roll, pitch)

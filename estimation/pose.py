@@ -144,7 +144,13 @@ def fit_circle(
     else:
         a = np.column_stack((w[:, 0], w[:, 1], np.ones(len(w))))
         b = (w**2).sum(axis=1)
-        sol, *_ = np.linalg.lstsq(a * wt[:, None], b * wt, rcond=None)
+        if weights is not None:
+            a, b = a * wt[:, None], b * wt
+        try:
+            # Normal equations: level-plane coordinates are O(1), so this 3×3 system is well conditioned.
+            sol = np.linalg.solve(a.T @ a, a.T @ b)
+        except np.linalg.LinAlgError:
+            raise PoseSolveError("edge points do not lie on a circle") from None
         tx, ty = sol[0] / 2, sol[1] / 2
         r2 = sol[2] + tx * tx + ty * ty
         if not r2 > 0:

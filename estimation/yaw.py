@@ -241,6 +241,9 @@ def correlate_yaw(
     margin = float(mid - score[window].max())
     alternative = float(window[int(np.argmax(score[window]))]) * step
     # Peak sharpness → uncertainty: residual correlation noise over the curvature.
-    noise = float(np.std(np.diff(score, prepend=score[-1]))) / math.sqrt(2)
+    steps = np.empty(bins)
+    steps[0] = score[0] - score[-1]
+    np.subtract(score[1:], score[:-1], out=steps[1:])
+    noise = math.sqrt(max(0.0, float(steps @ steps) / bins - (float(steps.sum()) / bins) ** 2)) / math.sqrt(2)
     sigma = step * max(0.05, noise / max(-curvature, 1e-9)) if curvature < 0 else math.pi
     return YawMeasurement(math.remainder(yaw, 2 * math.pi), float(sigma), float(mid), margin, math.remainder(alternative, 2 * math.pi))
