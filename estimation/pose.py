@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from estimation.camera import CameraModel
-from estimation.frames import body_to_pad, rot_x, rot_y, rot_z, wrap_angle
+from estimation.frames import rot_x, rot_y, wrap_angle
 
 
 class PoseSolveError(ValueError):
@@ -291,11 +291,25 @@ def body_pose(
 ) -> np.ndarray:
     """(x, y, z, yaw) of the body in L from the level-plane similarity and the attitude."""
     height = 1.0 / scale
-    c_y = -np.array([tx, ty]) * height
-    c_l = rot_z(yaw)[:2, :2] @ c_y
-    centre = np.array([c_l[0], c_l[1], height])
-    body = centre - body_to_pad(roll, pitch, yaw) @ camera.offset_vector
-    return np.array([body[0], body[1], body[2], wrap_angle(yaw)])
+    c, s = math.cos(yaw), math.sin(yaw)
+    cx, cy = -tx * height, -ty * height  # camera position in Y
+    lever = _attitude_terms(float(roll), float(pitch), camera)[0]  # R_YB · offset; R_LB · offset = Rz(yaw) · lever
+    x = c * cx - s * cy - (c * lever[0] - s * lever[1])
+    y = s * cx + c * cy - (s * lever[0] + c * lever[1])
+    return np.array([x, y, height - lever[2], wrap_angle(yaw)])
+
+
+@lru_cache(maxsize=16)
+def _attitude_terms(roll: float, pitch: float, camera: CameraModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The camera lever arm turned by the tilt, and its derivatives by roll and pitch (one frame's constants)."""
+    off = camera.offset_vector
+    ry, rx = rot_y(pitch), rot_x(roll)
+    dx = np.array([[0.0, 0.0, 0.0], [0.0, -math.sin(roll), -math.cos(roll)], [0.0, math.cos(roll), -math.sin(roll)]])
+    dy = np.array([[-math.sin(pitch), 0.0, math.cos(pitch)], [0.0, 0.0, 0.0], [-math.cos(pitch), 0.0, -math.sin(pitch)]])
+    terms = (ry @ rx @ off, ry @ dx @ off, dy @ rx @ off)
+    for t in terms:
+        t.flags.writeable = False
+    return terms
 
 
 def body_pose_with_covariance(
@@ -329,7 +343,7 @@ def body_pose_with_covariance(
     cov[0, 0] += tilt_var
     cov[1, 1] += tilt_var
     # the offset lever arm also turns with the tilt
-    cov += jac[:, 4:] @ np.diag([attitude_sigma**2] * 2) @ jac[:, 4:].T
+    cov += attitude_sigma**2 * (jac[:, 4:] @ jac[:, 4:].T)
     return base, cov
 
 
@@ -337,19 +351,16 @@ def pose_jacobian(sim: Similarity, roll: float, pitch: float, camera: CameraMode
     """∂(x, y, z, yaw) / ∂(s, yaw, tx, ty, roll, pitch) of :func:`body_pose`, analytically."""
     s, yaw, tx, ty = sim.scale, sim.yaw, sim.tx, sim.ty
     h = 1.0 / s
-    rz = rot_z(yaw)
-    drz = np.array([[-math.sin(yaw), -math.cos(yaw), 0.0], [math.cos(yaw), -math.sin(yaw), 0.0], [0.0, 0.0, 0.0]])
-    ry, rx = rot_y(pitch), rot_x(roll)
-    off = camera.offset_vector
-    c_y = np.array([-tx * h, -ty * h, h])
+    c, sn = math.cos(yaw), math.sin(yaw)
+    lever, d_roll, d_pitch = _attitude_terms(float(roll), float(pitch), camera)
     jac = np.zeros((4, 6))
-    jac[:3, 0] = rz @ np.array([tx * h * h, ty * h * h, -h * h])  # ∂/∂s
-    jac[:3, 1] = drz @ (c_y - ry @ rx @ off)  # ∂/∂ψ (camera position and lever arm turn)
-    jac[3, 1] = 1.0
-    jac[:3, 2] = rz @ np.array([-h, 0.0, 0.0])
-    jac[:3, 3] = rz @ np.array([0.0, -h, 0.0])
-    dx = np.array([[0.0, 0.0, 0.0], [0.0, -math.sin(roll), -math.cos(roll)], [0.0, math.cos(roll), -math.sin(roll)]])
-    dy = np.array([[-math.sin(pitch), 0.0, math.cos(pitch)], [0.0, 0.0, 0.0], [-math.cos(pitch), 0.0, -math.sin(pitch)]])
-    jac[:3, 4] = -(rz @ ry @ dx @ off)
-    jac[:3, 5] = -(rz @ dy @ rx @ off)
+    # ∂/∂s: Rz · (tx h², ty h², -h²)
+    jac[0, 0], jac[1, 0], jac[2, 0] = (c * tx - sn * ty) * h * h, (sn * tx + c * ty) * h * h, -h * h
+    # ∂/∂ψ: dRz · (c_Y - lever) (camera position and lever arm turn)
+    ax, ay = -tx * h - lever[0], -ty * h - lever[1]
+    jac[0, 1], jac[1, 1], jac[3, 1] = -sn * ax - c * ay, c * ax - sn * ay, 1.0
+    jac[0, 2], jac[1, 2] = -h * c, -h * sn
+    jac[0, 3], jac[1, 3] = h * sn, -h * c
+    for col, d in ((4, d_roll), (5, d_pitch)):
+        jac[0, col], jac[1, col], jac[2, col] = -(c * d[0] - sn * d[1]), -(sn * d[0] + c * d[1]), -d[2]
     return jac
