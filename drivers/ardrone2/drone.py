@@ -547,7 +547,12 @@ class Drone:
                 waiter.future.cancel()
 
     async def _handshake(self) -> None:
-        """bootstrap → session ids → navdata mode → camera; the whole sequence within handshake_timeout_s."""
+        """bootstrap → session ids → navdata mode → camera within handshake_timeout_s, then the control limits.
+
+        The limits come after the timed part, each CONFIG with its own
+        ``ack_timeout_s``: four more round trips at 15 Hz navdata must not
+        turn a slow but healthy link into a failed connect.
+        """
         settings = self.settings
         try:
             async with asyncio.timeout(settings.handshake_timeout_s):
@@ -555,6 +560,7 @@ class Drone:
                 await self._configure()
         except TimeoutError:
             raise LinkError(f"handshake with {self.host} did not finish within {settings.handshake_timeout_s} s") from None
+        await self._apply_drone_config()
         self._handshake_done = True
 
     async def _configure(self) -> None:
@@ -565,13 +571,16 @@ class Drone:
         await self.set_config("general:navdata_demo", "TRUE" if settings.navdata_demo else "FALSE")
         await self.wait_for(lambda nav: DroneState.NAVDATA_BOOTSTRAP not in nav.state, settings.ack_timeout_s)
         await self.set_config("video:video_channel", str(settings.video_channel))
-        if settings.drone_config.apply:
-            for key, value in settings.drone_config.at_values().items():
+
+    async def _apply_drone_config(self) -> None:
+        if self.settings.drone_config.apply:
+            for key, value in self.settings.drone_config.at_values().items():
                 await self.set_config(key, value)
 
     async def _redo_handshake(self) -> None:
         try:
             await self._configure()
+            await self._apply_drone_config()  # a restarted drone is back at its factory limits
         except LinkError as error:
             log.warning("re-configuring the drone after a navdata restart failed: %s", error)
         finally:

@@ -39,7 +39,8 @@ def _console_url(process: subprocess.Popen, timeout_s: float) -> str:
         match = re.search(r"console on (http://127\.0\.0\.1:\d+)/", line)
         if match:
             return match.group(1)
-    raise AssertionError(f"no console address in the output: {lines}")
+    process.kill()
+    raise AssertionError(f"no console address in the output: {lines}; stderr: {process.communicate()[1][-2000:]}")
 
 
 def test_capture_and_save_through_helideck_run(tmp_path) -> None:

@@ -64,11 +64,13 @@ async def test_a_drone_that_restarted_on_the_ground_is_not_taken_off_again(drive
         assert not drone.link_up
         peer.state.flying = False
         peer.state.bootstrap = True
+        peer.state.configs.clear()  # back at its factory configuration
         await asyncio.sleep(0.3)
         assert not peer.state.flying, "a REF with the take-off bit reached the drone while its state was unknown"
         peer.navdata_paused = False
         await drone.wait_for(lambda nav: DroneState.NAVDATA_BOOTSTRAP not in nav.state, 3.0)  # configured again
-        await asyncio.sleep(0.3)
+        await drone.wait_for(lambda nav: "control:control_yaw" in peer.state.configs and DroneState.COMMAND_ACK not in nav.state, 3.0)
+        assert peer.state.configs["control:altitude_max"] == str(driver_settings.drone_config.altitude_max_mm)
         assert not peer.state.flying and not _refs(peer)[-1][1].takeoff
 
 
