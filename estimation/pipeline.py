@@ -202,7 +202,7 @@ class DefaultPipeline:
         att_sigma = math.radians(prm.attitude_sigma_deg if attitude is not None else prm.free_tilt_sigma_deg)
         profile = self.learned
         # Colour and brightness are only needed where green can be: the relaxed box holds the strict one.
-        window = colour_window(image_bgr, _relaxed(profile.green), _WINDOW_MARGIN_PX)
+        window = colour_window(image_bgr, _relaxed(profile.green), _WINDOW_MARGIN_PX, _WINDOW_STEP_PX)
         if window is None:
             return self._nothing("no green disc in view")
         hsv = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2HSV)
@@ -587,7 +587,8 @@ class DefaultPipeline:
         )
 
 
-_WINDOW_MARGIN_PX = 16  # beyond the green seen at half resolution: rim search, luma box and corner windows fit
+_WINDOW_STEP_PX = 4  # the first look at every 4th pixel: a disc of min_disc_area_px always shows on it
+_WINDOW_MARGIN_PX = 20  # beyond the green seen on that look: its step, rim search, luma box and corner windows fit
 
 
 def _convert_in_window(image_bgr: np.ndarray, window: tuple[slice, slice], code: int) -> np.ndarray:

@@ -148,7 +148,7 @@ def fit_circle(
             a, b = a * wt[:, None], b * wt
         try:
             # Normal equations: level-plane coordinates are O(1), so this 3×3 system is well conditioned.
-            sol = np.linalg.solve(a.T @ a, a.T @ b)
+            sol = _solve3(a.T @ a, a.T @ b)
         except np.linalg.LinAlgError:
             raise PoseSolveError("edge points do not lie on a circle") from None
         tx, ty = sol[0] / 2, sol[1] / 2
@@ -167,7 +167,7 @@ def fit_circle(
         jw = jac if weights is None else jac * wt[:, None]
         rw = res if weights is None else res * wt
         try:
-            step = np.linalg.solve(jw.T @ jw, -(jw.T @ rw))
+            step = _solve3(jw.T @ jw, -(jw.T @ rw))
         except np.linalg.LinAlgError:
             raise PoseSolveError("edge points do not determine a circle") from None
         params = params + step
@@ -178,6 +178,22 @@ def fit_circle(
     if not (params[0] > 0 and np.all(np.isfinite(params))):
         raise PoseSolveError("circle fit diverged")
     return params, res
+
+
+def _solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve a 3×3 system by cofactors (numpy's general solver costs several times this arithmetic).
+
+    Raises ``np.linalg.LinAlgError`` for a singular matrix, as ``np.linalg.solve`` does.
+    """
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a.tolist()
+    b0, b1, b2 = b.tolist()
+    c00, c01, c02 = a11 * a22 - a12 * a21, a12 * a20 - a10 * a22, a10 * a21 - a11 * a20
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if det == 0.0 or not math.isfinite(det):
+        raise np.linalg.LinAlgError("singular 3x3 system")
+    c10, c11, c12 = a02 * a21 - a01 * a22, a00 * a22 - a02 * a20, a01 * a20 - a00 * a21
+    c20, c21, c22 = a01 * a12 - a02 * a11, a02 * a10 - a00 * a12, a00 * a11 - a01 * a10
+    return np.array([c00 * b0 + c10 * b1 + c20 * b2, c01 * b0 + c11 * b1 + c21 * b2, c02 * b0 + c12 * b1 + c22 * b2]) / det
 
 
 def solve_similarity(

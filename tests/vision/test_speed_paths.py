@@ -1,0 +1,100 @@
+"""The shortcuts that make the default pipeline fast must not change what it sees.
+
+The colour window must hold every pixel of the colour that matters, the
+closed-form pose maths must match the general matrix forms, and the
+homography-mapped yaw correlation must match the per-point projection.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from estimation.frames import body_to_pad, rot_z, wrap_angle
+from estimation.hsv import colour_window, segment, to_hsv
+from estimation.pose import Similarity, _solve3, body_pose, fit_circle, pose_jacobian
+from estimation.yaw import _grid_pixels, polar_grid
+
+
+@pytest.mark.parametrize("step", [2, 4])
+@pytest.mark.parametrize("seed", range(6))
+def test_colour_window_holds_every_blob_worth_finding(settings, step, seed):
+    rng = np.random.default_rng(seed)
+    green = settings.vision.hsv_profiles["sim"].green
+    image = np.full((360, 640, 3), (90, 90, 90), np.uint8)
+    pad_green = tuple(int(c) for c in cv2.cvtColor(np.array([[[60, 240, 100]]], np.uint8), cv2.COLOR_HSV2BGR)[0, 0])
+    for _ in range(rng.integers(1, 4)):
+        centre = (int(rng.integers(0, 640)), int(rng.integers(0, 360)))
+        cv2.ellipse(image, centre, (int(rng.integers(4, 120)), int(rng.integers(4, 120))), float(rng.uniform(0, 180)), 0, 360, pad_green, -1)
+    full = segment(to_hsv(image), green)
+    window = colour_window(image, green, margin_px=step, step=step)
+    assert window is not None
+    inside = np.zeros_like(full)
+    inside[window] = full[window]
+    # Blobs of at least min_disc_area_px are whole inside the window.
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(full)
+    for k in range(1, count):
+        if stats[k, cv2.CC_STAT_AREA] >= settings.vision.default.min_disc_area_px:
+            assert np.array_equal(inside[labels == k], full[labels == k])
+
+
+def test_colour_window_none_without_the_colour(settings):
+    image = np.full((360, 640, 3), (90, 90, 90), np.uint8)
+    assert colour_window(image, settings.vision.hsv_profiles["sim"].green, 16) is None
+
+
+def test_cofactor_solve_matches_numpy_and_refuses_singular():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        j = rng.normal(size=(20, 3))
+        a, b = j.T @ j, rng.normal(size=3)
+        assert np.allclose(_solve3(a, b), np.linalg.solve(a, b), rtol=1e-10, atol=1e-12)
+    with pytest.raises(np.linalg.LinAlgError):
+        _solve3(np.ones((3, 3)), np.ones(3))
+
+
+def test_circle_fit_recovers_a_noisy_arc():
+    rng = np.random.default_rng(4)
+    angles = rng.uniform(0.3, 2.5, 80)  # a short arc: the ill-conditioned case
+    w = np.column_stack((0.1 + 0.5 * np.cos(angles), -0.2 + 0.5 * np.sin(angles))) + rng.normal(0, 1e-4, (80, 2))
+    params, res = fit_circle(w, 0.25)
+    assert params == pytest.approx([2.0, 0.1, -0.2], abs=2e-3)
+    assert np.sqrt(np.mean(res**2)) < 2e-4
+
+
+def _body_pose_matrix_form(scale, yaw, tx, ty, roll, pitch, camera):
+    h = 1.0 / scale
+    c_l = rot_z(yaw)[:2, :2] @ (-np.array([tx, ty]) * h)
+    body = np.array([c_l[0], c_l[1], h]) - body_to_pad(roll, pitch, yaw) @ camera.offset_vector
+    return np.array([*body, wrap_angle(yaw)])
+
+
+def test_closed_form_pose_and_jacobian_match_the_matrix_forms(camera):
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        s, yaw, tx, ty = rng.uniform(0.1, 3.0), rng.uniform(-3, 3), *rng.normal(0, 0.3, 2)
+        roll, pitch = rng.normal(0, 0.1, 2)
+        assert np.allclose(body_pose(s, yaw, tx, ty, roll, pitch, camera), _body_pose_matrix_form(s, yaw, tx, ty, roll, pitch, camera), atol=1e-12)
+        sim = Similarity(s, yaw, tx, ty, np.eye(4), 0.0)
+        jac = pose_jacobian(sim, roll, pitch, camera)
+        x0 = np.array([s, yaw, tx, ty, roll, pitch])
+        for k in range(6):
+            e = np.zeros(6)
+            e[k] = 1e-6
+            plus, minus = _body_pose_matrix_form(*(x0 + e)[:4], *(x0 + e)[4:], camera), _body_pose_matrix_form(*(x0 - e)[:4], *(x0 - e)[4:], camera)
+            numeric = (plus - minus) / 2e-6
+            numeric[3] = 1.0 if k == 1 else 0.0
+            assert np.allclose(jac[:, k], numeric, atol=1e-5), k
+
+
+def test_homography_grid_matches_per_point_projection(settings, camera):
+    from estimation.pose import from_level_plane
+
+    grid = polar_grid(settings.pad, 360, 0.008)
+    for scale, tx, ty, roll, pitch in ((0.5, 0.1, -0.05, 0.02, -0.03), (3.0, 0.3, 0.2, -0.05, 0.04), (0.1, 0.0, 0.0, 0.0, 0.0)):
+        mx, my = _grid_pixels(grid, scale, tx, ty, roll, pitch, camera)
+        px, py = grid.xy
+        w = np.column_stack((scale * px.ravel() + tx, scale * py.ravel() + ty))
+        pix = from_level_plane(w, camera, roll, pitch)
+        assert np.allclose(mx.ravel(), pix[:, 0], atol=1e-3) and np.allclose(my.ravel(), pix[:, 1], atol=1e-3)
