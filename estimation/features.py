@@ -217,8 +217,8 @@ def refine_edge_points(
     xs = (points[:, 0:1] + normals[:, 0:1] * offsets[None, :]).astype(np.float32)
     ys = (points[:, 1:2] + normals[:, 1:2] * offsets[None, :]).astype(np.float32)
     prof = cv2.remap(scalar, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-    inside = prof[:, :2].mean(axis=1)
-    outside = prof[:, -2:].mean(axis=1)
+    inside = 0.5 * (prof[:, 0] + prof[:, 1])  # the mean of two samples, without np.mean's overhead
+    outside = 0.5 * (prof[:, -2] + prof[:, -1])
     contrast = inside - outside
     mid = 0.5 * (inside + outside)
     above = prof > mid[:, None]
