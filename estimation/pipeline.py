@@ -553,18 +553,25 @@ class DefaultPipeline:
         }
         current = {"green": self.learned.green, "orange": self.learned.orange, "white": self.learned.white}
         h, w = image_bgr.shape[:2]
-        for name, pts in self._colour_samples.items():
-            if not wide[name]:
+        names = [name for name in self._colour_samples if wide[name]]
+        if not names:
+            return
+        # All colours' samples projected, bounds-checked and converted in one go (one frame, one pose).
+        owner = np.concatenate([np.full(len(self._colour_samples[name]), k) for k, name in enumerate(names)])
+        pix = from_level_plane(sim.apply(np.concatenate([self._colour_samples[name] for name in names])), self.camera, roll, pitch)
+        ok = np.isfinite(pix).all(axis=1)
+        ok &= (pix[:, 0] >= 0) & (pix[:, 0] <= w - 1) & (pix[:, 1] >= 0) & (pix[:, 1] <= h - 1)
+        pix, owner = pix[ok], owner[ok]
+        if len(pix) < 20:
+            return
+        # Converted here, per sampled pixel, because the frame's HSV only covers the green window.
+        bgr = image_bgr[np.rint(pix[:, 1]).astype(int), np.rint(pix[:, 0]).astype(int)]
+        values = cv2.cvtColor(bgr.reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
+        for k, name in enumerate(names):
+            mine = values[owner == k]
+            if len(mine) < 20:
                 continue
-            pix = from_level_plane(sim.apply(pts), self.camera, roll, pitch)
-            pix = pix[np.isfinite(pix).all(axis=1)]
-            pix = pix[(pix[:, 0] >= 0) & (pix[:, 0] <= w - 1) & (pix[:, 1] >= 0) & (pix[:, 1] <= h - 1)]
-            if len(pix) < 20:
-                continue
-            # Converted here, per sampled pixel, because the frame's HSV only covers the green window.
-            bgr = image_bgr[np.rint(pix[:, 1]).astype(int), np.rint(pix[:, 0]).astype(int)]
-            values = cv2.cvtColor(bgr.reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
-            current[name] = learn_range(values, current[name], prm.rate, prm.spread, prm.min_width)
+            current[name] = learn_range(mine, current[name], prm.rate, prm.spread, prm.min_width)
         self.learned = HsvProfile(**current)
 
     def _features(self, disc, points, sim, roll, pitch, yaw_observed, per_method) -> Features:
