@@ -262,9 +262,10 @@ class DefaultPipeline:
             polygon = h_polygon(white, gray, 12.0, 0.015, 0) if white.any() else None
             hint = yaw_meas.yaw if yaw_meas is not None else (self._last.yaw if self._last is not None and self._last.yaw is not None else None)
             if polygon is not None and 4 <= len(polygon.inner) <= 6:
+                inner_w = to_level_plane(polygon.inner, self.camera, roll, pitch)
                 # approxPolyDP may add a vertex beside a corner: try every four of the concave vertices.
                 for quad in itertools.combinations(range(len(polygon.inner)), 4):
-                    for hyp in _hypotheses_from_inner_corners(polygon.inner[list(quad)], self.pad, self.camera, roll, pitch, hint):
+                    for hyp in _hypotheses_from_inner_corners(inner_w[list(quad)], self.pad, hint):
                         yield hyp, "polygon"
             if self._last_similarity is not None and self._last is not None and timestamp - self._last.timestamp < 0.5:
                 yield self._last_similarity, "tracking"
@@ -680,9 +681,8 @@ def _fuse_yaw(sim: Similarity, yaw: float, sigma: float) -> Similarity:
     return Similarity(sim.scale, fused, sim.tx, sim.ty, cov, sim.rms)
 
 
-def _hypotheses_from_inner_corners(corners_px: np.ndarray, pad: PadGeometry, camera: CameraModel, roll: float, pitch: float, hint: float | None) -> list[Similarity]:
-    """The four inner corners give the pose up to the H's half-turn symmetry; return both (nearest the hint first)."""
-    w = to_level_plane(corners_px, camera, roll, pitch)
+def _hypotheses_from_inner_corners(w: np.ndarray, pad: PadGeometry, hint: float | None) -> list[Similarity]:
+    """The four inner corners (level plane) give the pose up to the H's half-turn symmetry; both, nearest the hint first."""
     if not np.isfinite(w).all():
         return []
     centre = w.mean(axis=0)
