@@ -224,20 +224,22 @@ def solve_similarity(
         else:
             raise PoseSolveError("no starting pose for one point feature")
     q = np.array([initial.scale * math.cos(initial.yaw), initial.scale * math.sin(initial.yaw), initial.tx, initial.ty])
+    point_jac = _point_jacobian(model_xy, point_sigma)  # the point residuals are linear in q: one Jacobian
+    point_normal = point_jac.T @ point_jac
     for _ in range(iterations):
-        res, jac = _similarity_residuals(q, model_xy, points_w, point_sigma, edge_w, edge_radius_m, edge_sigma)
+        normal, gradient, _ = _normal_equations(q, model_xy, points_w, point_jac, point_normal, point_sigma, edge_w, edge_radius_m, edge_sigma)
         try:
-            step = np.linalg.solve(jac.T @ jac, -(jac.T @ res))
+            step = np.linalg.solve(normal, -gradient)
         except np.linalg.LinAlgError:
             raise PoseSolveError("features are degenerate (singular normal matrix)") from None
         q = q + step
         if np.abs(step).max() < 1e-10 * max(1.0, abs(q[:2]).max()):
             break
-    res, jac = _similarity_residuals(q, model_xy, points_w, point_sigma, edge_w, edge_radius_m, edge_sigma)
-    dof = max(1, len(res) - 4)
-    rms = float(np.sqrt((res**2).sum() / dof))
+    normal, _, squares = _normal_equations(q, model_xy, points_w, point_jac, point_normal, point_sigma, edge_w, edge_radius_m, edge_sigma)
+    dof = max(1, 2 * n_pts + n_edge - 4)
+    rms = float(np.sqrt(squares / dof))
     try:
-        cov_q = np.linalg.inv(jac.T @ jac) * max(1.0, rms) ** 2
+        cov_q = np.linalg.inv(normal) * max(1.0, rms) ** 2
     except np.linalg.LinAlgError:
         raise PoseSolveError("features are degenerate (singular normal matrix)") from None
     alpha, beta = q[0], q[1]
@@ -252,28 +254,38 @@ def solve_similarity(
     return Similarity(scale, math.atan2(beta, alpha), float(q[2]), float(q[3]), cov, rms)
 
 
-def _similarity_residuals(q, model_xy, points_w, point_sigma, edge_w, edge_radius_m, edge_sigma):
+def _point_jacobian(model_xy: np.ndarray, point_sigma: float) -> np.ndarray:
+    """∂(u residuals; v residuals)/∂(α, β, tx, ty) of the point matches, already divided by their sigma."""
+    n = len(model_xy)
+    jac = np.zeros((2 * n, 4))
+    px, py = model_xy[:, 0], model_xy[:, 1]
+    jac[:n, 0], jac[:n, 1], jac[:n, 2] = px, py, 1.0
+    jac[n:, 0], jac[n:, 1], jac[n:, 3] = py, -px, 1.0
+    return jac / point_sigma
+
+
+def _normal_equations(q, model_xy, points_w, point_jac, point_normal, point_sigma, edge_w, edge_radius_m, edge_sigma):
+    """(JᵀJ, Jᵀr, rᵀr) of the weighted residuals at q, without stacking the full Jacobian."""
     alpha, beta, tx, ty = q
-    parts, jacs = [], []
-    if len(model_xy):
-        px, py = model_xy[:, 0], model_xy[:, 1]
-        ru = alpha * px + beta * py + tx - points_w[:, 0]
-        rv = -beta * px + alpha * py + ty - points_w[:, 1]
-        one, zero = np.ones_like(px), np.zeros_like(px)
-        ju = np.column_stack((px, py, one, zero))
-        jv = np.column_stack((py, -px, zero, one))
-        parts += [ru / point_sigma, rv / point_sigma]
-        jacs += [ju / point_sigma, jv / point_sigma]
+    normal = point_normal.copy()
+    px, py = model_xy[:, 0], model_xy[:, 1]
+    res = np.concatenate((alpha * px + beta * py + tx - points_w[:, 0], -beta * px + alpha * py + ty - points_w[:, 1])) / point_sigma
+    gradient = point_jac.T @ res
+    squares = float(res @ res)
     if len(edge_w):
         s = math.hypot(alpha, beta)
         d = edge_w - (tx, ty)
         dist = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
-        res = dist - s * edge_radius_m
+        edge_res = (dist - s * edge_radius_m) / edge_sigma
         js = edge_radius_m / max(s, 1e-12)
-        je = np.column_stack((-js * alpha * np.ones(len(d)), -js * beta * np.ones(len(d)), -d[:, 0] / dist, -d[:, 1] / dist))
-        parts.append(res / edge_sigma)
-        jacs.append(je / edge_sigma)
-    return np.concatenate(parts), np.vstack(jacs)
+        je = np.empty((len(d), 4))
+        je[:, 0] = -js * alpha / edge_sigma
+        je[:, 1] = -js * beta / edge_sigma
+        np.divide(d, -dist[:, None] * edge_sigma, out=je[:, 2:])
+        normal += je.T @ je
+        gradient += je.T @ edge_res
+        squares += float(edge_res @ edge_res)
+    return normal, gradient, squares
 
 
 def similarity_from_points(model_xy: np.ndarray, points_w: np.ndarray) -> Similarity:
