@@ -681,6 +681,9 @@ def _fuse_yaw(sim: Similarity, yaw: float, sigma: float) -> Similarity:
     return Similarity(sim.scale, fused, sim.tx, sim.ty, cov, sim.rms)
 
 
+_CYCLIC_SHIFTS = np.array([np.roll(np.arange(4), shift) for shift in range(4)])
+
+
 def _hypotheses_from_inner_corners(w: np.ndarray, pad: PadGeometry, hint: float | None) -> list[Similarity]:
     """The four inner corners (level plane) give the pose up to the H's half-turn symmetry; both, nearest the hint first."""
     if not np.isfinite(w).all():
@@ -692,17 +695,25 @@ def _hypotheses_from_inner_corners(w: np.ndarray, pad: PadGeometry, hint: float 
     model = pad.h_inner_corners
     m_order = np.argsort(np.arctan2(model[:, 1], model[:, 0]))
     model = model[m_order]
+    # The closed-form similarity of every cyclic assignment at once: the centroids are shared by all four.
+    assigned = model[_CYCLIC_SHIFTS]  # (shift, corner, xy)
+    mc, wc = model.mean(axis=0), w.mean(axis=0)
+    p, q = assigned - mc, w - wc
+    denom = float((p[0] ** 2).sum())
+    if denom <= 1e-18:
+        return []
+    alpha = (p[:, :, 0] * q[:, 0] + p[:, :, 1] * q[:, 1]).sum(axis=1) / denom
+    beta = (p[:, :, 1] * q[:, 0] - p[:, :, 0] * q[:, 1]).sum(axis=1) / denom
+    tx = wc[0] - (alpha * mc[0] + beta * mc[1])
+    ty = wc[1] - (-beta * mc[0] + alpha * mc[1])
+    scale = np.hypot(alpha, beta)
+    mx, my = assigned[:, :, 0], assigned[:, :, 1]
+    err_u = np.abs(alpha[:, None] * mx + beta[:, None] * my + tx[:, None] - w[:, 0]).max(axis=1)
+    err_v = np.abs(-beta[:, None] * mx + alpha[:, None] * my + ty[:, None] - w[:, 1]).max(axis=1)
     results = []
-    for shift in range(4):
-        for mirror in (False,):
-            idx = np.roll(np.arange(4), shift)
-            try:
-                sim = similarity_from_points(model[idx], w)
-            except PoseSolveError:
-                continue
-            err = np.abs(sim.apply(model[idx]) - w).max() / sim.scale
-            if err < 0.3 * pad.h_bar_width_x:
-                results.append(sim)
+    for k in range(4):
+        if scale[k] > 0 and max(err_u[k], err_v[k]) / scale[k] < 0.3 * pad.h_bar_width_x:
+            results.append(Similarity(float(scale[k]), math.atan2(beta[k], alpha[k]), float(tx[k]), float(ty[k]), np.eye(4), 0.0))
     if hint is not None:
         results.sort(key=lambda s: abs(wrap_angle(s.yaw - hint)))
     return results
