@@ -47,6 +47,7 @@ def _time(pipeline, image: np.ndarray, attitude, repeat: int, cpu: list[float]) 
     """Wall-clock ms per run; the thread's CPU ms go to ``cpu`` (robust when other work shares the cores)."""
     out = []
     for _ in range(repeat):
+        pipeline.reset()  # every run a single frame: no tracking help from the previous run of the same image
         start, start_cpu = time.perf_counter(), time.thread_time()
         pipeline.process(image, attitude, 0.0)
         out.append((time.perf_counter() - start) * 1000.0)
@@ -68,8 +69,8 @@ def run(args: argparse.Namespace) -> dict:
     thesis_count = len(frames) if args.thesis_frames is None else max(1, min(len(frames), args.thesis_frames))
     detected = {"default": 0, "thesis": 0}
     for k, (image, attitude) in enumerate(frames):
-        default.reset()  # time single frames without tracking help
         times["default"] += _time(default, image, attitude, args.repeat, cpu["default"])
+        default.reset()
         detected["default"] += default.process(image, attitude, 0.0).estimate is not None
         if k < thesis_count:
             start, start_cpu = time.perf_counter(), time.thread_time()
