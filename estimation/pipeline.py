@@ -477,45 +477,10 @@ class DefaultPipeline:
         return Similarity(float(s), yaw, float(tx), float(ty), cov, disc.rms_px / self.params.edge_sigma_px)
 
     def _estimate(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, timestamp: float, methods: tuple[str, ...], residual_px: float) -> PoseEstimate | None:
-        if not yaw_observed:
-            return self._estimate_without_yaw(sim, roll, pitch, att_sigma, timestamp, methods, residual_px)
-        pose, cov = body_pose_with_covariance(sim, roll, pitch, att_sigma, self.camera, True, math.pi / math.sqrt(3))
+        pose, cov = body_pose_with_covariance(sim, roll, pitch, att_sigma, self.camera, yaw_observed, math.pi / math.sqrt(3))
         if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
             return None
-        return PoseEstimate(timestamp, float(pose[0]), float(pose[1]), float(pose[2]), float(pose[3]), cov, methods, float(residual_px))
-
-    def _estimate_without_yaw(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, timestamp: float, methods: tuple[str, ...], residual_px: float) -> PoseEstimate | None:
-        """A frame that does not show which way the pad is turned (the disc alone).
-
-        The disc gives height and the distance from the pad's axis, but a
-        position in the pad frame needs the yaw too. With a yaw observed
-        recently, place the drone with it ("tracked-yaw" in the methods), its
-        σ widened by how far the drone may have turned since. Without one,
-        only the circle the drone is on is known: report its centre,
-        x = y = 0, with a σ that covers the whole circle ("no-yaw"), never a
-        point on it as if the yaw were 0.
-        """
-        prm = self.params
-        last = self._last
-        age = None if last is None or last.yaw is None else timestamp - last.timestamp
-        if age is not None and 0.0 <= age <= prm.tracked_yaw_max_age_s:
-            yaw_sigma = math.sqrt(max(float(last.covariance[3, 3]), 0.0)) + prm.tracked_yaw_rate * age
-            tracked = Similarity(sim.scale, float(last.yaw), sim.tx, sim.ty, _with_yaw_var(sim.covariance, yaw_sigma), sim.rms)
-            pose, cov = body_pose_with_covariance(tracked, roll, pitch, att_sigma, self.camera, True, yaw_sigma)
-            if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
-                return None
-            return PoseEstimate(timestamp, float(pose[0]), float(pose[1]), float(pose[2]), None, cov, (*methods, "tracked-yaw"), float(residual_px))
-        pose, cov = body_pose_with_covariance(sim, roll, pitch, att_sigma, self.camera, False, math.pi / math.sqrt(3))
-        if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
-            return None
-        distance = float(math.hypot(pose[0], pose[1]))
-        radial = np.array([pose[0], pose[1]]) / distance if distance > 1e-9 else np.array([1.0, 0.0])
-        radial_var = float(radial @ cov[:2, :2] @ radial)  # how well the distance itself is known
-        out = cov.copy()
-        out[:2, :] = 0.0
-        out[:, :2] = 0.0
-        out[0, 0] = out[1, 1] = radial_var + 0.5 * distance**2  # uniform on the circle: r²/2 per axis
-        return PoseEstimate(timestamp, 0.0, 0.0, float(pose[2]), None, out, (*methods, "no-yaw"), float(residual_px))
+        return PoseEstimate(timestamp, float(pose[0]), float(pose[1]), float(pose[2]), float(pose[3]) if yaw_observed else None, cov, methods, float(residual_px))
 
     def _refine_points(self, gray: np.ndarray, hyp: Similarity, roll: float, pitch: float) -> tuple[np.ndarray, np.ndarray] | None:
         """Project the model's point features with a hypothesis, refine them in the image, keep those that agree."""

@@ -67,10 +67,6 @@ class DefaultVisionSettings(BaseModel):
     corner_sigma_px: float = Field(0.3, gt=0, description="noise of one refined corner")
     yaw_min_disc_radius_px: float = Field(8.0, gt=0, description="below this the arrow is not resolvable")
     yaw_bins: int = Field(360, ge=36, description="angular resolution of the yaw correlation")
-    tracked_yaw_max_age_s: float = Field(
-        0.5, ge=0, description="s; a disc-only frame places itself with the last observed yaw up to this old, else reports x, y = 0 ± its distance"
-    )
-    tracked_yaw_rate: float = Field(1.0, gt=0, description="rad/s the yaw may have turned since it was last observed (widens the tracked yaw's σ)")
     adaptive: AdaptiveColourSettings = AdaptiveColourSettings()
 
 

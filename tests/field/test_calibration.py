@@ -186,15 +186,6 @@ def test_pure_calibration_with_collector():
     assert abs(result.fx / TRUE_CAMERA.fx - 1) < 0.01 and abs(result.cy / TRUE_CAMERA.cy - 1) < 0.01
 
 
-def _lens_error(line: dict, truth: tuple[float, float, float]) -> float:
-    if not line["detected"]:
-        return math.inf
-    height_error = line["z"] - truth[2]
-    if "no-yaw" in line.get("used", []):
-        return abs(height_error)
-    return math.hypot(height_error, math.hypot(line["x"], line["y"]) - math.hypot(truth[0], truth[1]))
-
-
 def test_calibrated_profile_lets_the_estimator_see_through_the_lens(board_images, config_copy, capsys):
     """The whole field workflow: calibrate, then `helideck estimate` with the new profile on pad pictures
     taken through the same lens; the uncalibrated profile (sim intrinsics, no distortion) is far off."""
@@ -217,10 +208,10 @@ def test_calibrated_profile_lets_the_estimator_see_through_the_lens(board_images
         assert main(["--config", str(config), "estimate", "--pipeline", "default", "--camera", "ardrone2-bottom",
                      "--profile", "sim", "--json", *paths]) == 0
         lines = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
-        # Height and horizontal range to the pad centre: what the lens model decides. Where the
-        # pipeline cannot resolve the yaw (pad in a corner, arrow out of view) it reports no
-        # horizontal position ("no-yaw"), so only the height is compared there.
-        errors[label] = [_lens_error(l, p) for l, (p, _) in zip(lines, poses)]
+        # Height and horizontal range to the pad centre: what the lens model decides, whether or not
+        # the pipeline also resolves the yaw in a corner of the image.
+        errors[label] = [math.hypot(l["z"] - p[2], math.hypot(l["x"], l["y"]) - math.hypot(p[0], p[1])) if l["detected"] else math.inf
+                         for l, (p, _) in zip(lines, poses)]
     with capsys.disabled():
         print(f"\nestimate through the lens: height/range error with the calibrated profile "
               f"{[round(1000 * e, 1) for e in errors['calibrated']]} mm, uncalibrated {[round(1000 * e, 1) for e in errors['uncalibrated']]} mm")
