@@ -18,11 +18,12 @@ BENCHMARKS: dict[str, str] = {
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("bench", help="time the driver, simulator and vision; print figures")
+    parser = subparsers.add_parser("bench", help="time a part of helideck (or all of them); print figures")
     names = parser.add_subparsers(dest="bench", required=True, metavar="NAME")
     for name, module in BENCHMARKS.items():
-        sub = names.add_parser(name, help=importlib.import_module(f"daemon.bench.{module}").__doc__.splitlines()[0])
-        importlib.import_module(f"daemon.bench.{module}").add_arguments(sub)
+        bench = importlib.import_module(f"daemon.bench.{module}")
+        sub = names.add_parser(name, help=bench.__doc__.splitlines()[0])
+        bench.add_arguments(sub)
         sub.add_argument("--json", action="store_true", help="print one JSON object")
         sub.set_defaults(func=_run_one, bench_module=module)
     every = names.add_parser("all", help="run every benchmark with its defaults")
