@@ -35,7 +35,7 @@ from estimation.baseline import BaselineEstimator
 from estimation.dead_reckoning import DeadReckoning
 from estimation.ekf import PadEkf
 from estimation.frames import rot_z, wrap_angle
-from estimation.fused import EstimateSource, FusedEstimate, InertialSample, VisionFix
+from estimation.fused import AmbiguousFix, EstimateSource, FusedEstimate, InertialSample, VisionFix, VisionObservation
 from estimation.vision_types import PoseEstimate, VisionResult
 
 PlannerName = Literal["autonomous", "thesis"]
@@ -175,13 +175,27 @@ class FlightCore:
             return
         capture_t = float(estimate.timestamp) - self.settings.ekf.video_latency_s
         try:
-            fix = VisionFix(t=capture_t, position=estimate.position, yaw=estimate.yaw, covariance=np.asarray(estimate.covariance, dtype=float)[:4, :4])
+            fix = estimate.observation(capture_t)
         except ValueError:
             self.vision_rejected += 1
             return
         if self.ekf.on_vision(fix):
             self._vision_capture_t = capture_t if self._vision_capture_t is None else max(self._vision_capture_t, capture_t)
-        self.baseline.on_vision(fix)
+        baseline_fix = self._baseline_fix(fix)
+        if baseline_fix is not None:
+            self.baseline.on_vision(baseline_fix)
+
+    def _baseline_fix(self, fix: VisionObservation) -> VisionFix | None:
+        """The thesis baseline takes pad-frame positions only: an ambiguous fix by the half-turn nearest its own
+        yaw (none before it has one), a relative fix not at all (it has no yaw to turn it with)."""
+        if isinstance(fix, VisionFix):
+            return fix
+        if isinstance(fix, AmbiguousFix):
+            own = self.baseline.estimate(fix.t)
+            if own is None:
+                return None
+            return min(fix.hypotheses, key=lambda h: abs(wrap_angle(float(h.yaw) - own.yaw)))
+        return None
 
     def attitude_at(self, t: float) -> tuple[float, float] | None:
         """Navdata (roll, pitch) nearest to ``t`` — e.g. an image's capture time, for the vision's tilt compensation."""

@@ -150,13 +150,17 @@ class PoseView(_View):
     """
 
     t: float = Field(description="s, time the estimate is valid at (daemon monotonic clock)")
-    x: float
-    y: float
+    x: float | None = Field(description="m; null when the frame showed no yaw or only its value modulo 180° (see kind)")
+    y: float | None
     z: float
     yaw_deg: float | None
     covariance: list[list[float]] | None = None
     std: list[float] | None = Field(None, description="(m, m, m, deg)")
     source: str = Field(description="e.g. 'ekf', 'median_mean', 'dead_reckoning', 'ellipse', 'arrow', 'corners'")
+    kind: Literal["pose", "ambiguous", "relative"] = Field(
+        "pose", description="pose: full; ambiguous: yaw known modulo 180° (both hypotheses); relative: the pad's place relative to the body only"
+    )
+    hypotheses_yaw_deg: list[float] = Field(default_factory=list, description="the yaws of an ambiguous estimate's two hypotheses")
     age_s: float = Field(0.0, description="s between t and the snapshot time")
 
 

@@ -119,9 +119,10 @@ def replay(path: Path, settings, pipeline: str | None = None, profile: str | Non
             core.on_vision(result, m.t)
             if result.estimate is not None:
                 detections += 1
+            if result.estimate is not None and result.estimate.kind == "pose":  # only a full pose compares in the pad frame
                 position = result.estimate.position
                 recorded = recorded_vision.get(round(m.t, 6))
-                if recorded is not None and recorded.get("estimate"):
+                if recorded is not None and recorded.get("estimate") and recorded["estimate"].get("x") is not None:
                     e = recorded["estimate"]
                     vision_vs_recorded.add(position, [e["x"], e["y"], e["z"]])
                 true = truth.at(m.t - settings.ekf.video_latency_s)

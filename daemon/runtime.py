@@ -756,6 +756,7 @@ def _pose_dict(estimate: PoseEstimate | None) -> dict | None:
         return None
     return {
         "timestamp": estimate.timestamp,
+        "kind": estimate.kind,
         "x": estimate.x,
         "y": estimate.y,
         "z": estimate.z,
@@ -763,6 +764,9 @@ def _pose_dict(estimate: PoseEstimate | None) -> dict | None:
         "covariance": np.asarray(estimate.covariance).tolist(),
         "methods": list(estimate.methods),
         "residual_px": estimate.residual_px,
+        "relative_position_body": None if estimate.relative_position_body is None else np.asarray(estimate.relative_position_body).tolist(),
+        "relative_covariance": None if estimate.relative_covariance is None else np.asarray(estimate.relative_covariance).tolist(),
+        "hypotheses": [_pose_dict(h) for h in estimate.hypotheses],
     }
 
 
@@ -793,17 +797,21 @@ def fused_view(estimate: FusedEstimate | None, source: str, now: float) -> PoseV
 
 
 def pose_view(estimate: PoseEstimate, source: str, now: float) -> PoseView:
+    """A vision estimate for the console; an ambiguous or yaw-free one keeps x, y null and says which it is."""
     cov = np.asarray(estimate.covariance, dtype=float)
+    full = estimate.kind == "pose"
     return PoseView(
         t=estimate.timestamp,
         x=estimate.x,
         y=estimate.y,
         z=estimate.z,
         yaw_deg=None if estimate.yaw is None else math.degrees(estimate.yaw),
-        covariance=cov.tolist() if np.all(np.isfinite(cov)) else None,
-        std=_std_view(cov) if np.all(np.isfinite(cov)) else None,
+        covariance=cov.tolist() if full and np.all(np.isfinite(cov)) else None,
+        std=_std_view(cov) if full and np.all(np.isfinite(cov)) else None,
         source=source,
         age_s=max(0.0, now - estimate.timestamp),
+        kind=estimate.kind,
+        hypotheses_yaw_deg=[math.degrees(h.yaw) for h in estimate.hypotheses if h.yaw is not None],
     )
 
 

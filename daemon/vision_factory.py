@@ -72,7 +72,7 @@ def _draw_features(image: np.ndarray, result) -> np.ndarray:  # noqa: ANN001
             cv2.drawMarker(shown, (int(centre[0]), int(centre[1])), colour, cv2.MARKER_CROSS, 12, 2)
     if result.estimate is not None:
         e = result.estimate
-        cv2.putText(shown, f"x {e.x:+.2f} y {e.y:+.2f} z {e.z:.2f} m", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        cv2.putText(shown, e.summary(2), (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     elif result.note:
         cv2.putText(shown, result.note[:60], (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 255), 1, cv2.LINE_AA)
     return shown

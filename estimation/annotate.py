@@ -49,8 +49,7 @@ def annotate(image_bgr: np.ndarray, result: VisionResult) -> np.ndarray:
             _arrow(out, f.fused_centre, f.fused_axis, WHITE)
     est = result.estimate
     if est is not None:
-        yaw = "–" if est.yaw is None else f"{np.degrees(est.yaw):+.1f}°"
-        text = f"{result.pipeline}: x {est.x:+.3f} y {est.y:+.3f} z {est.z:.3f} m  yaw {yaw}"
+        text = f"{result.pipeline}: {est.summary()}"
     else:
         text = f"{result.pipeline}: no pad ({result.note})" if result.note else f"{result.pipeline}: no pad"
     cv2.putText(out, text, (8, out.shape[0] - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)

@@ -29,7 +29,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from estimation.frames import wrap_angle
-from estimation.fused import EstimateSource, FusedEstimate, InertialSample, VisionFix
+from estimation.fused import AmbiguousFix, EstimateSource, FusedEstimate, InertialSample, RelativeFix, VisionFix, VisionObservation
 
 N_STATE = 11
 PX, PY, ZD, VX, VY, VZD, PSI, H, HV, BX, BY = range(N_STATE)
@@ -91,7 +91,7 @@ class _Snapshot:
 
     t: float
     kind: str  # "nav" or "vision"
-    payload: InertialSample | VisionFix
+    payload: InertialSample | VisionObservation
     x: np.ndarray
     p: np.ndarray
     imu_yaw: float | None
@@ -125,6 +125,7 @@ class PadEkf:
         self._altitude: tuple[float, float] | None = None  # (t, body height over the deck by ultrasound)
         self._latest_nav: InertialSample | None = None
         self._nav_rejects = 0  # consecutive gated-out navdata velocity/altitude updates
+        self._half_turn_assumed = False  # started on an ambiguous fix: no frame has shown which way the pad points yet
         omega = 2.0 * math.pi / settings.heave_period_s
         self._omega2 = omega * omega
         self._two_zeta_omega = 2.0 * settings.heave_damping * omega
@@ -153,7 +154,7 @@ class PadEkf:
         self._last_nav_update = sample.t
         self._push("nav", sample)
 
-    def plausible(self, fix: VisionFix) -> str | None:
+    def plausible(self, fix: VisionObservation) -> str | None:
         """Why a fix cannot be right whatever the filter's state (None: plausible).
 
         A fix that says it is unsure by metres carries nothing; one whose
@@ -161,23 +162,37 @@ class PadEkf:
         the camera sees deck markings, not the whole pad).
         """
         s = self._s
-        stds = np.sqrt(np.clip(np.diag(np.asarray(fix.covariance))[:3], 0.0, None))
+        if isinstance(fix, AmbiguousFix):
+            fix = fix.hypotheses[0]  # the hypotheses share height and position uncertainty
+        if isinstance(fix, RelativeFix):
+            variances, height = np.diag(np.asarray(fix.covariance, dtype=float)), fix.height
+        else:
+            variances, height = np.diag(np.asarray(fix.covariance, dtype=float))[:3], float(fix.position[2])
+        stds = np.sqrt(np.clip(variances, 0.0, None))
         if float(np.max(stds)) > s.max_fix_std:
             return f"stated std {float(np.max(stds)):.2f} m above {s.max_fix_std} m"
         if self._altitude is not None and abs(self._altitude[0] - fix.t) < 0.2:
             if self._altitude[1] < s.vision_min_height:
                 return f"below the vision floor ({self._altitude[1]:.2f} m < {s.vision_min_height} m by ultrasound)"
-            height = float(fix.position[2])
             if abs(height - self._altitude[1]) > s.altitude_check + 0.1 * self._altitude[1]:
                 return f"height {height:.2f} m disagrees with the ultrasound's {self._altitude[1]:.2f} m"
         return None
 
-    def on_vision(self, fix: VisionFix) -> bool:
-        """Fuse a vision fix at its capture time; returns False when it was gated out, implausible or too old."""
+    def on_vision(self, fix: VisionObservation) -> bool:
+        """Fuse a vision fix at its capture time; returns False when it was gated out, implausible or too old.
+
+        A :class:`VisionFix` is the full pose; a :class:`RelativeFix` (no yaw seen) is turned into the pad
+        frame by the filter's yaw; an :class:`AmbiguousFix` (yaw modulo 180°) keeps the hypothesis the
+        filter's yaw supports. The filter starts only on full or ambiguous fixes: a relative one has no yaw.
+        """
         if self.plausible(fix) is not None:
             self._counts["vision_rejected"] += 1
             return False
         if self._x is None:
+            if isinstance(fix, RelativeFix):
+                return False
+            if isinstance(fix, AmbiguousFix):
+                return self._start_on_ambiguous(fix)
             # Start only on a consistent cluster of fixes: one 180°-flipped or ghost solution must not seed the filter.
             self._candidates = [f for f in self._candidates if fix.t - f.t <= self._s.init_window_s] + [fix]
             group = self._candidates[-self._s.init_fixes :]
@@ -187,6 +202,7 @@ class PadEkf:
             if not _cluster(group, self._s.init_fixes, spread):
                 return False
             self._initialise(fix)
+            self._half_turn_assumed = False
             self._candidates.clear()
             self._push("vision", fix)
             return True
@@ -211,6 +227,20 @@ class PadEkf:
                 self._process_vision(snap.payload)  # type: ignore[arg-type]
             self._push(snap.kind, snap.payload)
         return accepted
+
+    def _start_on_ambiguous(self, fix: AmbiguousFix) -> bool:
+        """Start on a cluster of ambiguous fixes, each taken with the half-turn nearest the one before.
+
+        Which half-turn is right cannot be known yet; either is self-consistent (body position and yaw turn
+        together, so the commands it leads to are the same), and the first frame that shows the arrow
+        re-starts the filter on the full pose (see ``_process_full``).
+        """
+        previous = self._candidates[-1].yaw if self._candidates and self._candidates[-1].yaw is not None else fix.hypotheses[0].yaw
+        chosen = min(fix.hypotheses, key=lambda h: abs(wrap_angle(float(h.yaw) - float(previous))))
+        started = self.on_vision(chosen)
+        if started:
+            self._half_turn_assumed = True
+        return started
 
     def estimate(self, t: float) -> FusedEstimate | None:
         """The estimate predicted to ``t`` (not stored: asking never changes the filter)."""
@@ -421,9 +451,29 @@ class PadEkf:
         r[3, 3] = max(r[3, 3], yaw_floor**2)
         return r
 
-    def _process_vision(self, fix: VisionFix) -> bool:
+    def _process_vision(self, fix: VisionObservation) -> bool:
         assert self._x is not None
         self._predict_to(fix.t, 0.0)
+        if isinstance(fix, RelativeFix):
+            return self._counted(self._process_relative(fix), fix.t)
+        if isinstance(fix, AmbiguousFix):
+            resolved = self._resolve_half_turn(fix)
+            if resolved is None:
+                self._counts["vision_rejected"] += 1
+                return False
+            fix = resolved
+        return self._process_full(fix)
+
+    def _process_full(self, fix: VisionFix) -> bool:
+        """The full pose (or the position alone when the fix has no yaw): a direct measurement of the state."""
+        assert self._x is not None
+        if self._half_turn_assumed and fix.yaw is not None:
+            if abs(wrap_angle(float(fix.yaw) - float(self._x[PSI]))) > math.pi / 2:
+                self._initialise(fix)  # the first frame to show the arrow says the assumed half-turn was the other one
+                self._half_turn_assumed = False
+                self._counts["vision_applied"] += 1
+                return True
+            self._half_turn_assumed = False
         r = self._vision_covariance(fix)
         rows = 4 if fix.yaw is not None else 3
         h = np.zeros((rows, N_STATE))
@@ -437,18 +487,63 @@ class PadEkf:
             z = np.append(z, fix.yaw)
         ok = self._update(z, hx, h, r[:rows, :rows], self._s.vision_gate, angle_rows=(3,) if rows == 4 else ())
         if ok:
-            self._counts["vision_applied"] += 1
-            self._rejected.clear()
-            self._last_vision_t = max(self._last_vision_t, fix.t)
-            return True
+            return self._counted(True, fix.t)
         self._counts["vision_rejected"] += 1
         self._rejected.append(fix)
         horizon = fix.t - 2.0 * self._s.reinit_after_s
         self._rejected = [f for f in self._rejected if f.t >= horizon]
         if self._consistent_rejects():
             self._initialise(fix)  # persistent, self-consistent fixes disagree with us: we are the outlier
+            self._half_turn_assumed = False
             return True
         return False
+
+    def _process_relative(self, fix: RelativeFix) -> bool:
+        """The pad relative to the body in the level body frame: ``Rz(psi)ᵀ · (0 − p)``, height ``−(zd − h)``.
+
+        The filter's own yaw turns it into the pad frame (and the fix tells the yaw a little, through the
+        Jacobian, when the drone is off the pad's centre).
+        """
+        assert self._x is not None
+        x = self._x
+        c, sn = math.cos(x[PSI]), math.sin(x[PSI])
+        px, py = float(x[PX]), float(x[PY])
+        hx = np.array([-(c * px + sn * py), sn * px - c * py, -(x[ZD] - x[H])])
+        h = np.zeros((3, N_STATE))
+        h[0, PX], h[0, PY], h[0, PSI] = -c, -sn, sn * px - c * py
+        h[1, PX], h[1, PY], h[1, PSI] = sn, -c, c * px + sn * py
+        h[2, ZD], h[2, H] = -1.0, 1.0
+        r = np.asarray(fix.covariance, dtype=float).copy()
+        r = 0.5 * (r + r.T)
+        pos_floor = self._s.vision_std_floor[0]
+        for i in range(3):
+            r[i, i] = max(r[i, i], pos_floor**2)
+        return self._update(np.asarray(fix.relative_body, dtype=float).reshape(3), hx, h, r, self._s.vision_gate)
+
+    def _resolve_half_turn(self, fix: AmbiguousFix) -> VisionFix | None:
+        """The hypothesis the filter's yaw supports, when its yaw tells them apart; else None.
+
+        Each hypothesis' yaw innovation is weighed by the filter's and the fix's yaw variance: exactly one
+        may pass the vision gate (both passing means the filter cannot tell a half-turn apart yet).
+        """
+        assert self._x is not None
+        psi_var = float(self._p[PSI, PSI])
+        passing = []
+        for hyp in fix.hypotheses:
+            yaw_var = self._vision_covariance(hyp)[3, 3] + psi_var
+            d2 = wrap_angle(float(hyp.yaw) - float(self._x[PSI])) ** 2 / yaw_var
+            if d2 <= self._s.vision_gate:
+                passing.append(hyp)
+        return passing[0] if len(passing) == 1 else None
+
+    def _counted(self, ok: bool, t: float) -> bool:
+        if ok:
+            self._counts["vision_applied"] += 1
+            self._rejected.clear()
+            self._last_vision_t = max(self._last_vision_t, t)
+        else:
+            self._counts["vision_rejected"] += 1
+        return ok
 
     def _consistent_rejects(self) -> bool:
         """Rejections persisted ``reinit_after_s`` without an accepted fix, and the latest ones agree with each other."""

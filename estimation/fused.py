@@ -125,3 +125,47 @@ class VisionFix:
             raise ValueError("vision fix covariance must be a finite 4×4 matrix over (x, y, z, yaw)")
         if self.yaw is not None and not math.isfinite(self.yaw):
             raise ValueError("vision fix yaw must be finite or None")
+
+
+@dataclass(frozen=True, slots=True)
+class RelativeFix:
+    """The pad's position relative to the body, stamped at image capture, when the frame showed no yaw.
+
+    ``relative_body`` is the pad centre minus the body origin in the *level* body frame (x forward,
+    y left, z up; z is minus the height over the pad); ``covariance`` is its 3×3 covariance.
+    No yaw is needed to measure it; the filter turns it into the pad frame with its own yaw.
+    """
+
+    t: float
+    relative_body: np.ndarray
+    covariance: np.ndarray
+
+    def __post_init__(self) -> None:
+        rel = np.asarray(self.relative_body, dtype=float).reshape(3)
+        cov = np.asarray(self.covariance, dtype=float)
+        if not np.all(np.isfinite(rel)):
+            raise ValueError("relative fix must be finite")
+        if cov.shape != (3, 3) or not np.all(np.isfinite(cov)):
+            raise ValueError("relative fix covariance must be a finite 3×3 matrix")
+
+    @property
+    def height(self) -> float:
+        return float(-np.asarray(self.relative_body, dtype=float)[2])
+
+
+@dataclass(frozen=True, slots=True)
+class AmbiguousFix:
+    """A frame whose yaw is known only modulo 180°: both full poses, stamped at image capture.
+
+    The filter keeps the hypothesis its own yaw supports (and only when its yaw tells them apart).
+    """
+
+    t: float
+    hypotheses: tuple[VisionFix, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.hypotheses) < 2 or any(h.yaw is None for h in self.hypotheses):
+            raise ValueError("an ambiguous fix needs two or more hypotheses, each with a yaw")
+
+
+VisionObservation = VisionFix | RelativeFix | AmbiguousFix

@@ -9,6 +9,7 @@ can run them in a worker process.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from estimation.agreement import ArrowSeen, PadSamples, half_turn_evidence, half_turned, model_disagrees, part_contrast
 from estimation.camera import CameraModel
 from estimation.features import (
     disc_contour,
@@ -167,10 +169,12 @@ class DefaultPipeline:
     _last_similarity: Similarity | None = None
     _model_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     _colour_samples: dict[str, np.ndarray] = field(default_factory=dict)
+    _pad_samples: PadSamples | None = None
 
     def __post_init__(self) -> None:
         if self.learned is None:
             self.learned = self.profile
+        self._pad_samples = PadSamples.of(self.pad)
         pts = [self.pad.h_inner_corners, self.pad.h_outer_corners, np.array([self.pad.arrow_apex])]
         self._model_points = np.vstack(pts)
         # Pad points of known colour, for re-learning the colour boxes (away from the arrow's sector).
@@ -245,10 +249,6 @@ class DefaultPipeline:
                 marks = cv2.countNonZero(cv2.bitwise_and(cv2.bitwise_or(orange[roi], white[roi]), inner))
                 if marks < 0.01 * max(1, cv2.countNonZero(inner)):
                     return self._nothing("green disc without ring or H: not the pad")
-            per_method["ellipse"] = self._estimate(circle_sim, roll, pitch, att_sigma, False, timestamp, ("ellipse",), disc.rms_px)
-            if yaw_meas is not None:
-                with_yaw = Similarity(circle_sim.scale, yaw_meas.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, yaw_meas.sigma), circle_sim.rms)
-                per_method["arrow"] = self._estimate(with_yaw, roll, pitch, att_sigma, True, timestamp, ("arrow",), disc.rms_px)
 
         # Point features: hypotheses from the disc + correlation, the H polygon, and tracking, tried in
         # that order; each is scored by how many model corners it predicts where the image has one.
@@ -302,7 +302,6 @@ class DefaultPipeline:
         if best_points is not None and len(best_points[0]) >= 2:
             try:
                 corner_sim = solve_similarity(best_points[0], best_points[1], sigma_pt, np.zeros((0, 2)), self.pad.disc_radius, sigma_edge)
-                per_method["corners"] = self._estimate(corner_sim, roll, pitch, att_sigma, True, timestamp, ("corners",), corner_sim.rms * prm.corner_sigma_px)
             except PoseSolveError:
                 corner_sim = None
 
@@ -318,8 +317,8 @@ class DefaultPipeline:
             except PoseSolveError:
                 fused_sim = None
         if fused_sim is not None and yaw_meas is not None and len(best_points[0]) < 4:
-            # Few corners: let the whole-pattern yaw share the vote.
-            fused_sim = _fuse_yaw(fused_sim, yaw_meas.yaw, yaw_meas.sigma)
+            # Few corners: let the whole-pattern yaw share the vote (modulo the H's half-turn, decided below).
+            fused_sim = _fuse_yaw(fused_sim, _nearest_half_turn(yaw_meas.yaw, fused_sim.yaw), yaw_meas.sigma)
         if fused_sim is None and yaw_meas is not None:
             fused_sim = Similarity(circle_sim.scale, yaw_meas.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, yaw_meas.sigma), circle_sim.rms)
             used = ("ellipse", "arrow")
@@ -328,34 +327,122 @@ class DefaultPipeline:
             fused_sim, used = circle_sim, ("ellipse",)
         if fused_sim is None:
             return self._nothing("pad seen but no usable features", per_method)
+        # Agreement before trust: the whole pad model must be where the pose puts it.
+        contrast = part_contrast(gray, fused_sim, roll, pitch, self.camera, self._pad_samples, yaw_observed)
+        why = model_disagrees(contrast, prm.agreement_min_contrast, with_h=yaw_observed)
+        if why is not None:
+            return self._nothing(why, per_method)
+        half_turn = None
+        if yaw_observed:
+            fused_sim, half_turn = self._decide_half_turn(fused_sim, contrast, yaw_meas, timestamp)
+            used = tuple(m for m in used if m != "arrow") + ((half_turn,) if half_turn is not None else ())
         residual = disc.rms_px if disc is not None else 0.0
-        estimate = self._estimate(fused_sim, roll, pitch, att_sigma, yaw_observed, timestamp, used, residual)
+        estimate = self._report(fused_sim, roll, pitch, att_sigma, yaw_observed, half_turn is not None, timestamp, used, residual)
         if estimate is None:
             return self._nothing("pose out of range", per_method)
-        if yaw_observed:
+        if circle_sim is not None:
+            rim = circle_sim if half_turn is None else Similarity(circle_sim.scale, fused_sim.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, math.sqrt(max(fused_sim.covariance[1, 1], 0.0))), circle_sim.rms)
+            rim_estimate = self._report(rim, roll, pitch, att_sigma, half_turn is not None, half_turn is not None, timestamp, ("ellipse",), disc.rms_px)
+            # The rim placed with the frame's yaw when there is one; the rim itself never shows a yaw.
+            per_method["ellipse"] = None if rim_estimate is None else dataclasses.replace(rim_estimate, yaw=None)
+            if half_turn == "arrow" and yaw_meas is not None:
+                arrow_yaw = _nearest_half_turn(yaw_meas.yaw, fused_sim.yaw)
+                with_yaw = Similarity(circle_sim.scale, arrow_yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, yaw_meas.sigma), circle_sim.rms)
+                per_method["arrow"] = self._report(with_yaw, roll, pitch, att_sigma, True, True, timestamp, ("arrow",), disc.rms_px)
+        if corner_sim is not None:
+            # The H's corners alone leave the half-turn open: they take the frame's decision, or report both.
+            aligned = corner_sim if abs(wrap_angle(corner_sim.yaw - fused_sim.yaw)) < math.pi / 2 else half_turned(corner_sim)
+            per_method["corners"] = self._report(aligned, roll, pitch, att_sigma, True, half_turn is not None, timestamp, ("corners",), corner_sim.rms * prm.corner_sigma_px)
+        if half_turn is not None:
             self._last, self._last_similarity = estimate, fused_sim
-        if disc is not None and prm.adaptive.enabled and disc.rms_px < prm.adaptive.min_confidence_px and yaw_observed:
+        if disc is not None and prm.adaptive.enabled and disc.rms_px < prm.adaptive.min_confidence_px and half_turn is not None:
             self._learn(image_bgr, fused_sim, roll, pitch)
-        features = self._features(disc, best_points, fused_sim, roll, pitch, yaw_observed, per_method)
+        features = self._features(disc, best_points, fused_sim, roll, pitch, half_turn is not None, per_method)
         return VisionResult(estimate, per_method, features, self.name, "fused")
+
+    def _decide_half_turn(self, sim: Similarity, contrast, yaw_meas: YawMeasurement | None, timestamp: float) -> tuple[Similarity, str | None]:
+        """Which of the H's two half-turns this frame shows: ``(pose, "arrow")``, ``(pose, "tracking")`` or ``(pose, None)``.
+
+        The arrow decides when it is bright where one hypothesis puts it and not where the other does; when it
+        is too small to judge by sampling but its annulus is in view, a clear correlation vote decides (that is
+        how 10 m works); otherwise a recent tracked yaw decides, and without one the frame cannot tell.
+        """
+        twin = half_turned(sim)
+        mine_seen, twin_seen = half_turn_evidence(contrast, self.params.agreement_min_contrast)
+        if mine_seen is ArrowSeen.FOUND and twin_seen is not ArrowSeen.FOUND:
+            return sim, "arrow"
+        if twin_seen is ArrowSeen.FOUND and mine_seen is not ArrowSeen.FOUND:
+            return twin, "arrow"
+        judged = mine_seen is not ArrowSeen.UNSEEN or twin_seen is not ArrowSeen.UNSEEN
+        tracked = self._tracked_yaw(timestamp)
+        if not judged and yaw_meas is not None and yaw_meas.arrow_zone_used and contrast is not None:
+            voted = sim if abs(wrap_angle(yaw_meas.yaw - sim.yaw)) < math.pi / 2 else twin
+            in_view = contrast.arrow_in_view if voted is sim else contrast.twin_in_view
+            # With a recent yaw to follow, only a strong vote (margin above 0.25) may turn it by half a turn.
+            agrees_with_track = tracked is None or abs(wrap_angle(voted.yaw - tracked)) < math.pi / 2
+            if in_view and yaw_meas.margin > 0.1 and (agrees_with_track or yaw_meas.margin > 0.25):
+                return voted, "arrow"
+        if tracked is not None:
+            return (sim if abs(wrap_angle(sim.yaw - tracked)) < math.pi / 2 else twin), "tracking"
+        return sim, None
+
+    def _tracked_yaw(self, timestamp: float) -> float | None:
+        last = self._last
+        if last is not None and last.yaw is not None and 0.0 <= timestamp - last.timestamp <= _TRACK_MAX_AGE_S:
+            return last.yaw
+        return None
+
+    def _report(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, half_turn_known: bool, timestamp: float, methods: tuple[str, ...], residual_px: float) -> PoseEstimate | None:
+        """The estimate of the kind the frame supports: full pose, both half-turns (ambiguous), or relative only."""
+        relative = self._relative(sim, roll, pitch, att_sigma)
+        if relative is None:
+            return None
+        rel, rel_cov = relative
+        if yaw_observed and half_turn_known:
+            full = self._estimate(sim, roll, pitch, att_sigma, True, timestamp, methods, residual_px)
+            return None if full is None else dataclasses.replace(full, relative_position_body=rel, relative_covariance=rel_cov)
+        cov = np.zeros((4, 4))
+        cov[:3, :3] = rel_cov
+        if not yaw_observed:
+            cov[3, 3] = math.pi**2 / 3  # an unknown angle, uniform on the circle
+            return PoseEstimate(timestamp, None, None, float(-rel[2]), None, cov, methods, float(residual_px), rel, rel_cov)
+        hypotheses = []
+        for hyp in (sim, half_turned(sim)):
+            full = self._estimate(hyp, roll, pitch, att_sigma, True, timestamp, methods, residual_px)
+            if full is None:
+                return None
+            hypotheses.append(full)
+        cov[3, 3] = hypotheses[0].covariance[3, 3]
+        return PoseEstimate(timestamp, None, None, float(-rel[2]), None, cov, methods, float(residual_px), rel, rel_cov, tuple(hypotheses))
+
+    def _relative(self, sim: Similarity, roll: float, pitch: float, att_sigma: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Pad centre minus body origin in the level body frame, and its 3×3 covariance: the pose at yaw 0, negated.
+
+        Frame Y (see ``estimation.pose``) is the level body frame, so no yaw enters; the similarity's yaw row is
+        dropped from the covariance for the same reason.
+        """
+        level = Similarity(sim.scale, 0.0, sim.tx, sim.ty, _with_yaw_var(sim.covariance, 0.0), sim.rms)
+        pose, cov = body_pose_with_covariance(level, roll, pitch, att_sigma, self.camera, True, 0.0)
+        if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
+            return None
+        return -pose[:3], cov[:3, :3]
 
     # -- pieces
 
     def _resolve_half_turn(self, meas: YawMeasurement | None, timestamp: float) -> YawMeasurement | None:
-        """Choose between the H's two symmetric yaws: the arrow decides when it clearly does, else tracking.
+        """The pattern's yaw, or None when there is no clear pattern (not our pad).
 
-        With a recent yaw to follow, only a strong arrow vote (margin above 0.25) may turn the estimate
-        by half a turn; without one, a moderate vote (0.1) is enough and a weak one gives no yaw.
+        Its half-turn is only a proposal here: ``_decide_half_turn`` settles it against the arrow's place.
+        With a recent yaw to follow, a weak arrow vote (margin below 0.25) proposes the tracked half-turn.
         """
         if meas is None or meas.peak < 0.3:
-            return None  # no clear pattern: not our pad
-        last = self._last
-        tracked = last is not None and last.yaw is not None and timestamp - last.timestamp <= 1.0
-        if not tracked:
-            return meas if meas.margin > 0.1 else None
-        near = min((meas.yaw, meas.alternative), key=lambda y: abs(wrap_angle(y - last.yaw)))
+            return None
+        tracked = self._tracked_yaw(timestamp)
+        if tracked is None:
+            return meas
+        near = min((meas.yaw, meas.alternative), key=lambda y: abs(wrap_angle(y - tracked)))
         if near != meas.yaw and meas.margin < 0.25:
-            return YawMeasurement(near, meas.sigma, meas.peak, meas.margin, meas.yaw)
+            return YawMeasurement(near, meas.sigma, meas.peak, meas.margin, meas.yaw, meas.arrow_zone_used)
         return meas
 
     def _nothing(self, why: str, per_method: dict | None = None) -> VisionResult:
@@ -472,9 +559,8 @@ class DefaultPipeline:
         cov = np.zeros((4, 4))
         idx = [0, 2, 3]
         cov[np.ix_(idx, idx)] = c3
-        yaw = self._last.yaw if self._last is not None and self._last.yaw is not None else 0.0
-        cov[1, 1] = (math.pi**2) / 3
-        return Similarity(float(s), yaw, float(tx), float(ty), cov, disc.rms_px / self.params.edge_sigma_px)
+        cov[1, 1] = (math.pi**2) / 3  # the rim says nothing about the yaw
+        return Similarity(float(s), 0.0, float(tx), float(ty), cov, disc.rms_px / self.params.edge_sigma_px)
 
     def _estimate(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, timestamp: float, methods: tuple[str, ...], residual_px: float) -> PoseEstimate | None:
         pose, cov = body_pose_with_covariance(sim, roll, pitch, att_sigma, self.camera, yaw_observed, math.pi / math.sqrt(3))
@@ -626,6 +712,14 @@ def _agrees(hyp: Similarity, circle: Similarity, radius_px: float, disc_radius: 
         return False
     shift = math.hypot(hyp.tx - circle.tx, hyp.ty - circle.ty) / circle.scale  # metres on the pad
     return shift * radius_px / disc_radius < 3.0 * max(1.0, radius_px / 100.0)
+
+
+_TRACK_MAX_AGE_S = 1.0  # a yaw this recent still tells the half-turn: the drone cannot turn 90° in it
+
+
+def _nearest_half_turn(yaw: float, reference: float) -> float:
+    """``yaw`` or ``yaw + π``, whichever is nearer ``reference`` (the H alone fixes the yaw modulo π)."""
+    return yaw if abs(wrap_angle(yaw - reference)) <= math.pi / 2 else wrap_angle(yaw + math.pi)
 
 
 def _with_yaw_var(cov: np.ndarray, sigma: float) -> np.ndarray:

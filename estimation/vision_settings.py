@@ -67,6 +67,9 @@ class DefaultVisionSettings(BaseModel):
     corner_sigma_px: float = Field(0.3, gt=0, description="noise of one refined corner")
     yaw_min_disc_radius_px: float = Field(8.0, gt=0, description="below this the arrow is not resolvable")
     yaw_bins: int = Field(360, ge=36, description="angular resolution of the yaw correlation")
+    agreement_min_contrast: float = Field(
+        gt=0, description="how far the ring and the H must stand out of the green where a pose puts them, in units of the green's spread"
+    )
     adaptive: AdaptiveColourSettings = AdaptiveColourSettings()
 
 
@@ -79,7 +82,7 @@ class VisionSettings(BaseModel):
     camera: str = Field("sim", description="camera profile the vision worker uses (key of [cameras])")
     hsv_profiles: dict[str, HsvProfile]
     thesis: ThesisVisionSettings = ThesisVisionSettings()
-    default: DefaultVisionSettings = DefaultVisionSettings()
+    default: DefaultVisionSettings
 
     @model_validator(mode="after")
     def _profile_exists(self) -> "VisionSettings":

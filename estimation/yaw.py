@@ -165,6 +165,7 @@ class YawMeasurement:
     peak: float  # normalised correlation at the peak (1 = perfect match)
     margin: float  # peak minus the best value half a turn away (>0: arrow resolved the 180° ambiguity)
     alternative: float  # the best yaw half a turn away (the H's symmetric twin)
+    arrow_zone_used: bool = True  # False: too little of the arrow's annulus was in view, only the H voted
 
 
 def correlate_yaw(
@@ -204,6 +205,7 @@ def correlate_yaw(
     visible = inside.astype(np.float64)
     score = np.zeros(bins)
     total = 0.0
+    arrow_used = False
     for obs, zone, rows in ((obs_o, zones[0], grid.arrow_rows), (obs_w, zones[1], ~grid.arrow_rows)):
         if all_visible:
             o = obs[rows]
@@ -227,6 +229,7 @@ def correlate_yaw(
         spec = np.conj(np.fft.rfft(o, axis=1)) * zone.spectrum
         score += np.fft.irfft(spec.sum(axis=0), n=bins) / norm
         total += 1.0
+        arrow_used = arrow_used or zone is zones[0]
     if total == 0:
         return None
     score /= total
@@ -246,4 +249,4 @@ def correlate_yaw(
     np.subtract(score[1:], score[:-1], out=steps[1:])
     noise = math.sqrt(max(0.0, float(steps @ steps) / bins - (float(steps.sum()) / bins) ** 2)) / math.sqrt(2)
     sigma = step * max(0.05, noise / max(-curvature, 1e-9)) if curvature < 0 else math.pi
-    return YawMeasurement(math.remainder(yaw, 2 * math.pi), float(sigma), float(mid), margin, math.remainder(alternative, 2 * math.pi))
+    return YawMeasurement(math.remainder(yaw, 2 * math.pi), float(sigma), float(mid), margin, math.remainder(alternative, 2 * math.pi), arrow_used)

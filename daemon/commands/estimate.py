@@ -50,19 +50,24 @@ def _method_json(estimate: PoseEstimate | None) -> dict | None:
 def result_json(path: str, result: VisionResult) -> dict:
     """The documented per-image object: body pose in L (m, deg) or nulls, plus every method's own answer."""
     est = result.estimate
+    body = est.to_json() if est is not None else None
     out: dict = {
         "image": path,
         "detected": est is not None,
         "method": result.method if est is not None else None,
+        "kind": body["kind"] if body else None,
         "x": est.x if est else None,
         "y": est.y if est else None,
         "z": est.z if est else None,
-        "yaw_deg": (math.degrees(est.yaw) if est is not None and est.yaw is not None else None),
+        "yaw_deg": body["yaw_deg"] if body else None,
+        "ambiguous": bool(body and body["ambiguous"]),
+        "hypotheses": body["hypotheses"] if body else [],
+        "relative_position_body": body["relative_position_body"] if body else None,
         "methods": {name: _method_json(result.per_method.get(name)) for name in METHOD_NAMES},
         "pipeline": result.pipeline,
     }
-    if est is not None:
-        out["std"] = est.to_json()["std"]
+    if body is not None:
+        out["std"] = body["std"]
         out["used"] = list(est.methods)
     else:
         out["reason"] = result.note

@@ -156,7 +156,9 @@ def errors(samples: list[Sample], pipeline: str, method: str) -> dict[str, np.nd
         if est is None:
             continue
         for k, v in enumerate(("x", "y", "z")):
-            out[v].append(getattr(est, v) - s.truth[k])
+            value = getattr(est, v)
+            if value is not None:  # x, y are null when the frame showed no yaw, or only modulo 180°
+                out[v].append(value - s.truth[k])
         if est.yaw is not None:
             out["yaw"].append(math.remainder(est.yaw - s.truth[3], 2 * math.pi))
     return {k: np.array(v) for k, v in out.items()}

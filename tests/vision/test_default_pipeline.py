@@ -25,6 +25,21 @@ def check(result, x, y, z, yaw_deg, tol_m, tol_yaw_deg=0.5):
     return est
 
 
+def check_ambiguous(result, x, y, z, yaw_deg, tol_m, tol_yaw_deg=0.5):
+    """The frame shows the yaw modulo 180° only: no pad-frame x, y or yaw, and both half-turns, one of them the truth."""
+    est = result.estimate
+    assert est is not None, result.note
+    assert est.kind == "ambiguous" and est.x is None and est.y is None and est.yaw is None
+    assert abs(est.z - z) < tol_m
+    assert len(est.hypotheses) == 2
+    assert abs(abs(yaw_error_deg(est.hypotheses[0].yaw, math.degrees(est.hypotheses[1].yaw))) - 180.0) < 1e-6
+    right = min(est.hypotheses, key=lambda h: abs(yaw_error_deg(h.yaw, yaw_deg)))
+    wrong = est.hypotheses[1] if right is est.hypotheses[0] else est.hypotheses[0]
+    check(type(result)(right, result.per_method, result.features, result.pipeline, result.method), x, y, z, yaw_deg, tol_m, tol_yaw_deg)
+    assert abs(abs(yaw_error_deg(wrong.yaw, yaw_deg)) - 180.0) < tol_yaw_deg
+    return est
+
+
 @pytest.mark.parametrize("z", [0.5, 1.0, 2.0, 5.0, 10.0])
 def test_level_hover_every_height(render, default_pipeline, z):
     image, attitude = render(0.0, 0.0, z, yaw_deg=30.0, seed=int(z * 10))
@@ -44,7 +59,11 @@ def test_tilt_is_compensated_from_the_attitude(render, default_pipeline, setting
 
     level = build_pipeline("default", settings.vision, settings.pad, camera).process(image, (0.0, 0.0), 0.0).estimate
     assert level is not None
-    assert math.hypot(level.x - x, level.y - y) > 0.3 * z * math.tan(math.radians(max(abs(roll), abs(pitch))))
+    # Read as level, the pad's place relative to the body (which every kind of estimate reports) is wrong.
+    c, s = math.cos(math.radians(-40.0)), math.sin(math.radians(-40.0))
+    true_relative = (-(c * x + s * y), s * x - c * y)
+    rel = level.relative_position_body
+    assert math.hypot(rel[0] - true_relative[0], rel[1] - true_relative[1]) > 0.3 * z * math.tan(math.radians(max(abs(roll), abs(pitch))))
 
 
 @pytest.mark.parametrize("yaw_deg", [-170.0, -100.0, 95.0, 178.0])
@@ -56,14 +75,15 @@ def test_full_circle_yaw(render, default_pipeline, yaw_deg, z):
 
 def test_partial_view_at_0_3_m(render, default_pipeline):
     # Body behind the pad centre so the camera (0.15 m forward) looks at the H; the disc rim is out of view.
+    # The arrow is out of view: the H alone shows the yaw modulo 180°, so both half-turns are reported.
     image, attitude = render(-0.15, 0.02, 0.3, yaw_deg=12.0, seed=7)
-    est = check(default_pipeline.process(image, attitude, 0.0), -0.15, 0.02, 0.3, 12.0, 0.004, 0.5)
+    est = check_ambiguous(default_pipeline.process(image, attitude, 0.0), -0.15, 0.02, 0.3, 12.0, 0.004, 0.5)
     assert est.methods == ("corners",)
 
 
 def test_partial_view_tilted_at_0_3_m(render, default_pipeline):
     image, attitude = render(-0.17, 0.0, 0.3, 5.0, -4.0, yaw_deg=-8.0, seed=8)
-    check(default_pipeline.process(image, attitude, 0.0), -0.17, 0.0, 0.3, -8.0, 0.006, 2.0)
+    check_ambiguous(default_pipeline.process(image, attitude, 0.0), -0.17, 0.0, 0.3, -8.0, 0.006, 2.0)
 
 
 @pytest.mark.parametrize("where", [(4.0, 2.5, 2.0), (-5.0, -3.0, 6.0), (30.0, 0.0, 5.0)])

@@ -45,7 +45,18 @@ function poseRow(name, pose, cls) {
   const row = document.createElement("tr");
   if (cls) row.className = cls;
   const std = pose.std ? pose.std.slice(0, 3).map((s) => (s * 1000).toFixed(0)).join("/") : "—";
-  const cells = [name, fixed(pose.x, 3), fixed(pose.y, 3), fixed(pose.z, 3), fixed(pose.yaw_deg, 1), std, fixed(pose.age_s, 2)];
+  // A frame that showed the yaw only modulo 180° (or no yaw) says so, rather than a position it does not have.
+  let yaw = fixed(pose.yaw_deg, 1);
+  let label = name;
+  if (pose.kind === "ambiguous") {
+    row.classList.add("ambiguous");
+    label += " ±180°";
+    yaw = (pose.hypotheses_yaw_deg || []).map((v) => fixed(v, 0)).join(" | ") + " ?";
+  } else if (pose.kind === "relative") {
+    row.classList.add("ambiguous");
+    label += " no yaw";
+  }
+  const cells = [label, fixed(pose.x, 3), fixed(pose.y, 3), fixed(pose.z, 3), yaw, std, fixed(pose.age_s, 2)];
   for (const [i, text] of cells.entries()) {
     const cell = document.createElement("td");
     cell.textContent = text;

@@ -1,0 +1,190 @@
+"""Agreement before trust: does the whole pad model appear where a pose hypothesis puts it?
+
+A pose fitted to some features (the rim, a few corners) predicts where every
+other part of the pad must be. We sample the brightness there — on the centre
+lines of the orange ring, the white H and the orange arrow, and on green
+between them — and compare each part with the green around it. Against the
+dark green, orange and white are bright in any light (a shadow, a colour cast
+or dusk scales all of them together), so the comparison is a ratio, not a
+colour box. A part narrower than a few pixels, or out of view, is not judged.
+
+The arrow is what tells the H's two half-turns apart: under the right
+hypothesis it is bright where predicted, under the other the same place is
+green. :func:`half_turn_evidence` says which, or that the frame cannot tell.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import cv2
+import numpy as np
+
+from estimation.camera import CameraModel
+from estimation.geometry import PadGeometry
+from estimation.pose import Similarity, from_level_plane
+
+_MIN_PART_PX = 3.0  # narrower parts blur into the green: not judged
+_BORDER_PX = 2.0
+_MIN_VISIBLE = 0.6  # share of the arrow's samples that must be in view to judge it
+_MIN_VISIBLE_LONG = 0.3  # the same for the ring and the H, long parts whose every sample sees the same colour
+
+
+class ArrowSeen(str, Enum):
+    FOUND = "found"  # bright where this hypothesis puts the arrow
+    ABSENT = "absent"  # in view, resolvable, and green there
+    UNSEEN = "unseen"  # out of view or too small to judge
+
+
+@dataclass(frozen=True)
+class PadSamples:
+    """Pad-frame sample points of each part (metres in L) and the width that decides if a part is resolvable."""
+
+    green: np.ndarray  # the first ``green_outer`` lie on the annulus outside the ring (needs no yaw)
+    green_outer: int
+    ring: np.ndarray
+    h: np.ndarray
+    arrow: np.ndarray
+    arrow_twin_green: np.ndarray  # green at the arrow's place turned by half a turn
+    widths: dict[str, float]
+
+    @staticmethod
+    def of(pad: PadGeometry) -> "PadSamples":
+        ring_out = pad.ring_radius + pad.ring_width / 2
+        # Green: the annulus between ring and rim (away from the arrow), and inside the ring beside the H.
+        a = np.radians(np.arange(30.0, 331.0, 20.0))
+        r_out = 0.5 * (ring_out + pad.disc_radius)
+        green_out = np.column_stack((r_out * np.cos(a), r_out * np.sin(a)))
+        leg_outer = pad.h_leg_offset_y + pad.h_leg_width_y / 2
+        ring_in = pad.ring_radius - pad.ring_width / 2
+        y_beside = 0.5 * (leg_outer + ring_in)
+        green_in = np.array([(x, s * y_beside) for x in (-0.04, 0.0, 0.04) for s in (1.0, -1.0)])
+        # Between the legs, above and below the bar.
+        x_gap = 0.5 * (pad.h_bar_width_x / 2 + pad.h_leg_length_x / 2)
+        green_gap = np.array([(s * x_gap, 0.0) for s in (1.0, -1.0)])
+        b = np.radians(np.arange(0.0, 360.0, 15.0))
+        ring = np.column_stack((pad.ring_radius * np.cos(b), pad.ring_radius * np.sin(b)))
+        xs = np.linspace(-0.4, 0.4, 7) * pad.h_leg_length_x
+        h = np.array([(x, s * pad.h_leg_offset_y) for x in xs for s in (1.0, -1.0)] + [(0.0, y) for y in np.linspace(-0.3, 0.3, 3) * pad.h_bar_length_y])
+        tri = pad.arrow_triangle
+        centroid = tri.mean(axis=0)
+        arrow = np.vstack([centroid] + [centroid + 0.45 * (v - centroid) for v in tri])
+        inscribed = _inscribed_radius(tri)
+        return PadSamples(
+            green=np.vstack((green_out, green_in, green_gap)),
+            green_outer=len(green_out),
+            ring=ring,
+            h=h,
+            arrow=arrow,
+            arrow_twin_green=-arrow,
+            widths={"ring": pad.ring_width, "h": min(pad.h_leg_width_y, pad.h_bar_width_x), "arrow": 2.0 * inscribed},
+        )
+
+
+@dataclass(frozen=True)
+class PartContrast:
+    """Brightness of a part over the green, in units of the green's spread; None when not judged."""
+
+    ring: float | None
+    h: float | None
+    arrow: float | None
+    twin: float | None  # the arrow's place under the half-turned hypothesis
+    arrow_in_view: bool  # enough of the arrow's place is in the image (however small it is there)
+    twin_in_view: bool
+    green_level: float
+    green_spread: float
+
+
+def part_contrast(
+    luma: np.ndarray, sim: Similarity, roll: float, pitch: float, camera: CameraModel, samples: PadSamples, yaw_known: bool = True
+) -> PartContrast | None:
+    """Sample every part's predicted place in ``luma`` (the full-resolution brightness) under one hypothesis.
+
+    None when too little green is in view to judge anything. Without a yaw (``yaw_known`` False) only the
+    green outside the ring is a reference: the rest depends on which way the H is turned.
+    """
+    f = 0.5 * (camera.fx + camera.fy)
+    px_per_m = sim.scale * f
+    parts = (samples.green, samples.ring, samples.h, samples.arrow, samples.arrow_twin_green)
+    counts = [len(p) for p in parts]
+    pix = from_level_plane(sim.apply(np.vstack(parts)), camera, roll, pitch)
+    h, w = luma.shape[:2]
+    inside = np.isfinite(pix).all(axis=1)
+    inside &= (pix[:, 0] >= _BORDER_PX) & (pix[:, 0] <= w - 1 - _BORDER_PX) & (pix[:, 1] >= _BORDER_PX) & (pix[:, 1] <= h - 1 - _BORDER_PX)
+    safe = np.where(inside[:, None], pix, 0.0).astype(np.float32)
+    values = cv2.remap(luma, safe[:, 0].reshape(1, -1), safe[:, 1].reshape(1, -1), cv2.INTER_LINEAR).reshape(-1).astype(np.float64)
+    split = np.cumsum(counts)[:-1]
+    vals, ins = np.split(values, split), np.split(inside, split)
+    green_ok = ins[0] if yaw_known else ins[0] & (np.arange(counts[0]) < samples.green_outer)
+    green = vals[0][green_ok]
+    if len(green) < 4:
+        return None
+    level = float(np.median(green))
+    spread = 1.4826 * float(np.median(np.abs(green - level))) + 2.0  # +2 DN: quantisation and compression
+
+    def judged(k: int, width_m: float, min_visible: float = _MIN_VISIBLE) -> float | None:
+        if width_m * px_per_m < _MIN_PART_PX or ins[k].mean() < min_visible:
+            return None
+        return (float(np.median(vals[k][ins[k]])) - level) / spread
+
+    return PartContrast(
+        ring=judged(1, samples.widths["ring"], _MIN_VISIBLE_LONG),
+        h=judged(2, samples.widths["h"], _MIN_VISIBLE_LONG),
+        arrow=judged(3, samples.widths["arrow"]),
+        twin=judged(4, samples.widths["arrow"]),
+        arrow_in_view=bool(ins[3].mean() >= _MIN_VISIBLE),
+        twin_in_view=bool(ins[4].mean() >= _MIN_VISIBLE),
+        green_level=level,
+        green_spread=spread,
+    )
+
+
+def model_disagrees(contrast: PartContrast | None, min_contrast: float, with_h: bool = True) -> str | None:
+    """Why the ring or the H is not where the hypothesis puts them (None: they are, or cannot be judged).
+
+    ``with_h`` False judges the ring alone: without a yaw only the ring's place is predicted.
+    """
+    if contrast is None:
+        return None
+    for name, value in (("ring", contrast.ring), ("H", contrast.h if with_h else None)):
+        if value is not None and value < min_contrast:
+            return f"the {name} is not where the pose puts it (contrast {value:.1f} < {min_contrast:g})"
+    return None
+
+
+def half_turn_evidence(contrast: PartContrast | None, min_contrast: float) -> tuple[ArrowSeen, ArrowSeen]:
+    """(this hypothesis, its half-turned twin): is the arrow where each puts it?
+
+    The expected arrow contrast is the ring's (same orange) when the ring is judged, else half the H's
+    (orange is about half as bright over the green as white); found above half of that, absent below
+    a fifth of it, and neither in between. With neither ring nor H to calibrate it, nothing is judged.
+    """
+    if contrast is None or (contrast.ring is None and contrast.h is None):
+        return ArrowSeen.UNSEEN, ArrowSeen.UNSEEN
+    expected = contrast.ring if contrast.ring is not None else 0.5 * float(contrast.h)
+    expected = max(expected, 2.0 * min_contrast)
+
+    def seen(value: float | None) -> ArrowSeen:
+        if value is None:
+            return ArrowSeen.UNSEEN
+        if value > max(0.5 * expected, min_contrast):
+            return ArrowSeen.FOUND
+        if value < 0.2 * expected:
+            return ArrowSeen.ABSENT
+        return ArrowSeen.UNSEEN
+
+    return seen(contrast.arrow), seen(contrast.twin)
+
+
+def _inscribed_radius(tri: np.ndarray) -> float:
+    a, b, c = (float(np.hypot(*(tri[(i + 1) % 3] - tri[i]))) for i in range(3))
+    (ux, uy), (vx, vy) = tri[1] - tri[0], tri[2] - tri[0]
+    area = 0.5 * abs(float(ux * vy - uy * vx))
+    return 2.0 * area / (a + b + c) if a + b + c > 0 else 0.0
+
+
+def half_turned(sim: Similarity) -> Similarity:
+    """The H's symmetric twin of a hypothesis: the same corners, the pad turned by half a turn."""
+    return Similarity(sim.scale, math.remainder(sim.yaw + math.pi, 2 * math.pi), sim.tx, sim.ty, sim.covariance, sim.rms)
