@@ -234,6 +234,16 @@ class Lighting:
     ambient: float = 0.55  # fraction of light that is diffuse sky (not lowered by a low sun)
     glare: float = 0.0  # peak DN added by the sun's specular reflection on the sea
     glare_radius_px: float = 60.0
+    gamma: float = 1.0  # the camera's tone curve: < 1 washes out (over-exposure), > 1 crushes the darks (dusk)
+    colour_gain_bgr: tuple[float, float, float] = (1.0, 1.0, 1.0)  # white balance off: a colour cast
+    shadows_l: tuple[tuple[tuple[float, float], ...], ...] = ()  # polygons on the deck (pad frame L) the sun does not reach
+
+    @property
+    def shadow_factor(self) -> float:
+        """Brightness in a hard shadow relative to sunlit ground: only the diffuse sky is left."""
+        direct = max(0.0, math.sin(self.sun_elevation_rad))
+        lit = self.ambient + (1.0 - self.ambient) * direct
+        return self.ambient / lit if lit > 0 else 1.0
 
     @property
     def brightness(self) -> float:
@@ -455,6 +465,8 @@ class Scene:
         for mip, point in layers:
             level = mip.level_for(_footprint(camera, r_lc, centre, deck_plane, np.array(point)))
             render_textured_plane(image, mip.levels[level], mip.texel_to_plane(level), deck_plane, camera, r_lc, centre)
+        if lighting.shadows_l and lighting.shadow_factor < 1.0:
+            self._shade(image, camera, r_lc, centre, lighting)
         for occluder in occluders:
             self._draw_occluder(image, camera, r_lc, centre, occluder)
         return self.apply_effects(image, camera, r_lc, lighting, effects, rng)
@@ -491,12 +503,29 @@ class Scene:
         projected, _ = cv2.projectPoints(in_camera, np.zeros(3), np.zeros(3), camera.matrix, camera.dist_coeffs)
         cv2.fillPoly(image, [np.round(projected.reshape(-1, 2) * 16).astype(np.int32)], occluder.colour_bgr, cv2.LINE_AA, 4)
 
+    def _shade(self, image: np.ndarray, camera: CameraModel, r_lc: np.ndarray, centre: np.ndarray, lighting: Lighting) -> None:
+        """Hard-edged shadows (a mast, a railing, the drone's own) cast on the deck: only the sky light is left there."""
+        mask = np.zeros(image.shape[:2], np.uint8)
+        for polygon in lighting.shadows_l:
+            points = np.array([[x, y, 0.0] for x, y in polygon])
+            in_camera = (points - centre) @ r_lc
+            if np.any(in_camera[:, 2] <= 1e-3):
+                continue
+            projected, _ = cv2.projectPoints(in_camera, np.zeros(3), np.zeros(3), camera.matrix, camera.dist_coeffs)
+            cv2.fillPoly(mask, [np.round(projected.reshape(-1, 2) * 16).astype(np.int32)], 255, cv2.LINE_AA, 4)
+        if not mask.any():
+            return
+        shade = 1.0 - (1.0 - lighting.shadow_factor) * (mask.astype(np.float32) / 255.0)
+        image[:] = np.clip(image.astype(np.float32) * shade[..., None], 0, 255).astype(np.uint8)
+
     def apply_effects(
         self, image: np.ndarray, camera: CameraModel, r_lc: np.ndarray, lighting: Lighting, effects: CameraEffects, rng: np.random.Generator | None
     ) -> np.ndarray:
         """Exposure, glare, motion blur and sensor noise on a rendered image (``r_lc`` places the sun's glint)."""
         gain = lighting.brightness
-        if abs(gain - 1.0) > 1e-6:
+        if lighting.gamma != 1.0 or lighting.colour_gain_bgr != (1.0, 1.0, 1.0):
+            image = cv2.LUT(image, _tone_curve(gain, lighting.colour_gain_bgr, lighting.gamma))
+        elif abs(gain - 1.0) > 1e-6:
             image = cv2.convertScaleAbs(image, alpha=gain)
         if lighting.glare > 0:
             self._add_glare(image, camera, r_lc, lighting)
@@ -588,6 +617,13 @@ def _resample_deck(deck_tex: np.ndarray, deck: DeckSpec, x_bow: float, y_port: f
     u = ((y_port - centres) / deck.texel_size - 0.5).astype(np.float32)
     map_v, map_u = np.meshgrid(v, u, indexing="ij")
     return cv2.remap(deck_tex, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
+
+
+def _tone_curve(gain: float, colour_gain_bgr: tuple[float, float, float], gamma: float) -> np.ndarray:
+    """Per-channel 8-bit look-up table: exposure and white-balance gain, clipped like a sensor, then the tone curve."""
+    levels = np.arange(256, dtype=np.float64) / 255.0
+    table = np.stack([255.0 * np.clip(levels * gain * g, 0.0, 1.0) ** gamma for g in colour_gain_bgr], axis=1)
+    return np.clip(np.rint(table), 0, 255).astype(np.uint8).reshape(256, 1, 3)
 
 
 def _motion_blur(image: np.ndarray, dx: float, dy: float) -> np.ndarray:

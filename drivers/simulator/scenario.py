@@ -78,11 +78,26 @@ class LightingSpec(_Section):
     exposure_period_s: float = Field(6.0, gt=0.1)
     ambient: float = Field(0.55, ge=0, le=1)
     glare: float = Field(0.0, ge=0, le=255, description="peak DN of the sun's reflection")
+    glare_radius_px: float = Field(60.0, gt=0, le=400, description="1σ radius of the sun's reflection in the image")
+    gamma: float = Field(1.0, ge=0.3, le=3.0, description="camera tone curve: below 1 washes the picture out (over-exposure), above 1 darkens it (dusk)")
+    colour_gain_bgr: tuple[float, float, float] = Field((1.0, 1.0, 1.0), description="white balance gains per channel (a colour cast), each in (0, 3]")
+    shadows: tuple[tuple[tuple[float, float], ...], ...] = Field(
+        (), description="hard-edged shadows on the deck: polygons in the pad frame (m), at least 3 points each"
+    )
+
+    @model_validator(mode="after")
+    def _field_light(self) -> "LightingSpec":
+        if not all(0.0 < g <= 3.0 for g in self.colour_gain_bgr):
+            raise ValueError("colour_gain_bgr: each gain must lie in (0, 3]")
+        if any(len(polygon) < 3 for polygon in self.shadows):
+            raise ValueError("shadows: every polygon needs at least 3 points")
+        return self
 
 
 class CameraSpec(_Section):
     noise_sigma: float | None = Field(None, ge=0, le=30, description="override [sim.camera] noise_sigma")
     motion_blur: bool = True
+    blur_px: tuple[float, float] = Field((0.0, 0.0), description="extra image motion during the exposure (dx, dy px; vibration), added to the motion's own")
 
 
 class EventSpec(_Section):
@@ -92,6 +107,7 @@ class EventSpec(_Section):
     start_s: float = Field(ge=0)
     duration_s: float = Field(gt=0)
     polygon: tuple[tuple[float, float], ...] = Field((), description="occlusion: polygon on the deck in L (m)")
+    colour_bgr: tuple[int, int, int] = Field((30, 30, 30), description="occlusion: its colour (a tarp, a rope, a boot)")
 
     @model_validator(mode="after")
     def _polygon(self) -> "EventSpec":

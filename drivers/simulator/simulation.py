@@ -477,15 +477,20 @@ class Simulation:
             exposure=exposure,
             ambient=light.ambient,
             glare=light.glare,
+            glare_radius_px=light.glare_radius_px,
+            gamma=light.gamma,
+            colour_gain_bgr=light.colour_gain_bgr,
+            shadows_l=light.shadows,
         )
         r_wb = self.state.rotation
         r_lb = self.deck.rotation.T @ r_wb
         body_l = self.deck.to_pad(self.state.position)
         noise = sc.camera.noise_sigma if sc.camera.noise_sigma is not None else self.sim.camera.noise_sigma
-        blur = self._blur_px(body_l, r_lb) if sc.camera.motion_blur else (0.0, 0.0)
+        moving = self._blur_px(body_l, r_lb) if sc.camera.motion_blur else (0.0, 0.0)
+        blur = (moving[0] + sc.camera.blur_px[0], moving[1] + sc.camera.blur_px[1])
         # The calm sea in L: W's z = 0 plane, with W's x, y as its texture axes (so waves stay put as the ship moves).
         sea = PlanePose(self.deck.rotation.T, self.deck.to_pad(np.zeros(3)))
-        occluders = tuple(Occluder(e.polygon) for e in sc.events if e.kind == "occlusion" and e.active(t))
+        occluders = tuple(Occluder(e.polygon, e.colour_bgr) for e in sc.events if e.kind == "occlusion" and e.active(t))
         request = FrameRequest(
             index=max(0, self.frame_index - 1),
             time_s=t,
