@@ -76,7 +76,7 @@ async def flight(settings, scenario_toml: str, tmp_path: Path, *, seed: int = 1,
                     if truth.latest:
                         print("truth at the end:", truth.latest["ctrl_state"], truth.latest["body_position_l"])
                     snap = daemon.snapshot()
-                    print("rates:", snap.rates.model_dump(), "worker:", snap.vision_worker.model_dump(), "last vision note:", getattr(daemon._vision_result, "note", None), "driver:", daemon.drone.stats.as_dict())
+                    print("rates:", snap.rates.model_dump(), "worker:", snap.vision_worker.model_dump(), "last vision note:", getattr(daemon.vision.last_result, "note", None), "driver:", daemon.drone.stats.as_dict())
                     raise
 
 

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from daemon.core import FlightCore
-from daemon.runtime import frame_meta
+from daemon.components.video import frame_meta
 from tests.flight.test_core import nav
 
 

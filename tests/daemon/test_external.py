@@ -71,7 +71,7 @@ async def test_external_controller_flies_to_a_target_over_websocket(settings, tm
                 pass
             assert reply["error"] == "out of range" and "vx" in reply["detail"]
         # The controller went silent: the command expires and the drone hovers.
-        await wait_until(lambda: daemon._last_move == ("hover",), 1.5, "hover after the external command expired")
+        await wait_until(lambda: daemon.control.last_move == ("hover",), 1.5, "hover after the external command expired")
         assert any("external controller silent" in w for w in daemon.snapshot().warnings)
 
 

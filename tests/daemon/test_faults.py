@@ -46,7 +46,7 @@ duration_s = 6.0
         await wait_until(lambda: first(daemon, "safety", "hover: navdata") is not None, 10, "the hover rule")
         hover = first(daemon, "safety", "hover: navdata")
         await asyncio.sleep(0.2)
-        assert daemon._last_move == ("hover",), "the PCMD stream must carry hover while navdata is lost"
+        assert daemon.control.last_move == ("hover",), "the PCMD stream must carry hover while navdata is lost"
         await wait_until(lambda: first(daemon, "safety", "land: navdata") is not None, 10, "the land rule")
         land = first(daemon, "safety", "land: navdata")
         gap = land.t - hover.t
@@ -89,7 +89,7 @@ duration_s = 30.0
         await wait_until(lambda: sim_time(truth) >= dropout_s, 10, "the dropout")
         phase_at_dropout = daemon.core.phase
         height_at_dropout = truth.latest["height_above_surface"]
-        dropout_t = daemon._now()
+        dropout_t = daemon.now()
         print(f"dropout starts in {phase_at_dropout} at {height_at_dropout:.2f} m")
         assert phase_at_dropout in ("HORIZONTAL_APPROACH", "DESCEND", "GO_AROUND"), f"the dropout should come during the landing, came in {phase_at_dropout}"
         await wait_until(lambda: sim_time(truth) >= dropout_s + 7.0, 20, "7 s of dropout")

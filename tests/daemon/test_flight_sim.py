@@ -30,7 +30,7 @@ async def test_take_off_hover_over_pad_and_land(settings, tmp_path) -> None:
         await wait_until(lambda: daemon.worker.alive, 60, "the vision worker")
         await daemon.takeoff()
         await wait_until(lambda: truth.latest and truth.latest["ctrl_state"] in ("FLYING", "HOVERING") and truth.latest["height_above_surface"] > 0.7, 30, "take-off")
-        await wait_until(lambda: daemon.core.fused_estimate(daemon._now()) is not None, 20, "a fused estimate from vision")
+        await wait_until(lambda: daemon.core.fused_estimate(daemon.now()) is not None, 20, "a fused estimate from vision")
         await daemon.set_setpoint(SetPoint(x=0.0, y=0.0, z=1.2, yaw_deg=0.0))
         assert daemon.core.mode is Mode.SETPOINT
         await asyncio.sleep(6.0)

@@ -43,10 +43,10 @@ async def test_pad_takes_off_moves_setpoint_dead_man_and_emergency(settings, tmp
             pad.press(buttons.toggle_mode)  # L1 again: back to manual
             await wait_until(lambda: daemon.core.mode is Mode.MANUAL, 2, "MANUAL from L1")
             pad.axis(axes.right_y, -0.5)  # right stick forward: PCMD pitch forward
-            await wait_until(lambda: daemon._last_move and daemon._last_move[0] == "move" and daemon._last_move[2] > 0, 2, "a forward PCMD")
+            await wait_until(lambda: daemon.control.last_move and daemon.control.last_move[0] == "move" and daemon.control.last_move[2] > 0, 2, "a forward PCMD")
             pad.unplug()  # dead-man: the pad is gone mid-deflection
             lost_at = asyncio.get_running_loop().time()
-            await wait_until(lambda: daemon._last_move == ("hover",), 2, "hover after losing the pad")
+            await wait_until(lambda: daemon.control.last_move == ("hover",), 2, "hover after losing the pad")
             print(f"dead-man hover {asyncio.get_running_loop().time() - lost_at:.2f} s after the pad was lost")
             assert any(tr.target == "NO_PAD" for tr in transitions(daemon, "safety"))
             pad = VirtualPad()  # plugged back in
