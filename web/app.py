@@ -10,14 +10,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from fastapi import FastAPI, Request
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from daemon.interface import FlightDaemonApi
 from estimation.geometry import PadGeometry
 from web import api, live
 from web.context import ConsoleContext
-from web.errors import install_error_handlers
+from web.errors import error_response, install_error_handlers
 from web.headers import SecurityHeadersMiddleware
 from web.panels import PANEL_MODULES, install_panels
 from web.security import GuardMiddleware, check_bind
@@ -33,10 +33,13 @@ def create_app(
     token: str | None,
     pad: PadGeometry | None = None,
     panel_modules: tuple[str, ...] = PANEL_MODULES,
+    console_page: bool = True,
 ) -> FastAPI:
     """The console for ``daemon``; ``token`` (None on loopback) guards every /api call.
 
     ``pad`` (the configured geometry) lets the map draw the helipad to scale.
+    ``console_page=False`` (``helideck run --headless``) serves the REST API and
+    the WebSockets only: no page at ``/``, no ``/static`` files.
 
     Raises ConfigError when ``settings.host`` is off loopback without a token.
     """
@@ -56,11 +59,17 @@ def create_app(
     app.include_router(api.router)
     app.include_router(live.router)
     app.state.panels = install_panels(app, panel_modules)
-    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    if console_page:
+        app.mount("/static", StaticFiles(directory=STATIC), name="static")
 
-    @app.get("/", include_in_schema=False)
-    async def index(_: Request) -> FileResponse:
-        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+        @app.get("/", include_in_schema=False)
+        async def index(_: Request) -> FileResponse:
+            return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+    else:
+
+        @app.get("/", include_in_schema=False)
+        async def no_page(_: Request) -> JSONResponse:
+            return error_response(404, "no console page", "this daemon runs headless (--headless): the REST API is under /api, its spec at /api/openapi.json")
 
     app.add_middleware(GuardMiddleware, settings=settings, token=token)
     app.add_middleware(SecurityHeadersMiddleware)

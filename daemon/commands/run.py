@@ -1,4 +1,9 @@
-"""``helideck run``: the flight daemon with the operator console, against a drone or the built-in simulator."""
+"""``helideck run``: the flight daemon with its REST API, WebSockets and console, against a drone or the built-in simulator.
+
+The API is always served — REST calls are how a mission's users trigger an
+automated landing. ``--headless`` leaves out only the console page (``/`` and
+its static files), for a daemon driven by other programs.
+"""
 
 from __future__ import annotations
 
@@ -11,49 +16,56 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from daemon.errors import CommandError, ConfigError
+from daemon.commands.target import TargetChoice, add_target_arguments, choose_target, open_target
+from daemon.errors import ConfigError
 from daemon.settings import default_config_path, format_validation_error, load_settings
+
+DESCRIPTION = (
+    "Fly: the flight daemon, its REST API and WebSockets on --host:--port (with the operator console page "
+    "unless --headless) and, without --drone, the built-in simulator as a child process. Off loopback every "
+    "API call needs the token printed at start."
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("run", help="fly: the daemon, the console and (without --drone) the built-in simulator")
-    target = parser.add_mutually_exclusive_group()
-    target.add_argument("--drone", metavar="HOST", help="fly the AR.Drone 2.0 at HOST (its Wi-Fi address, e.g. 192.168.1.1)")
-    target.add_argument("--sim", action="store_true", help="fly the built-in simulator (the default unless [daemon] target = \"drone\")")
-    parser.add_argument("--scenario", metavar="FILE", help="simulator scenario: a TOML file or a built-in name")
-    parser.add_argument("--seed", type=int, help="simulator random seed")
-    parser.add_argument("--headless", action="store_true", help="no web console")
-    parser.add_argument("--host", help="console bind address (default [web] host; off loopback a token is required)")
-    parser.add_argument("--port", type=int, help="console port (default [web] port; 0 picks a free one)")
+    parser = subparsers.add_parser("run", help="fly: the daemon, its REST API and console and (without --drone) the built-in simulator", description=DESCRIPTION)
+    add_target_arguments(parser)
+    parser.add_argument("--headless", action="store_true", help="serve the REST API and WebSockets only, without the console page")
+    parser.add_argument("--host", help="API and console bind address (default [web] host; off loopback a token is required)")
+    parser.add_argument("--port", type=int, help="API and console port (default [web] port; 0 picks a free one)")
     parser.add_argument("--no-record", action="store_true", help="do not write a flight recording")
     parser.add_argument("--no-gamepad", action="store_true", help="do not read a gamepad")
     parser.set_defaults(func=run)
 
 
+def web_settings(settings, host: str | None, port: int | None):  # noqa: ANN001, ANN201 - daemon.settings.Settings → WebSettings
+    """``[web]`` with the command line's ``--host``/``--port`` applied and validated like the file."""
+    web = settings.web
+    if host is None and port is None:
+        return web
+    data = web.model_dump()
+    data.update({k: v for k, v in (("host", host), ("port", port)) if v is not None})
+    try:
+        return type(web).model_validate(data)
+    except ValidationError as error:
+        raise ConfigError(format_validation_error(error, "command line")) from None
+
+
 def run(args: argparse.Namespace) -> int:
     settings = load_settings(args.config)
-    if args.drone and (args.scenario or args.seed is not None):
-        raise CommandError("--scenario and --seed apply to the simulator, not to --drone")
-    simulated = not args.drone and (args.sim or settings.daemon.target == "sim")
-    if not simulated and (args.scenario or args.seed is not None):
-        raise CommandError("--scenario and --seed need the simulator ([daemon] target = \"drone\"; pass --sim)")
-    web = settings.web
-    if args.host is not None or args.port is not None:
-        data = web.model_dump()
-        data.update({k: v for k, v in (("host", args.host), ("port", args.port)) if v is not None})
-        try:
-            web = type(web).model_validate(data)
-        except ValidationError as error:
-            raise ConfigError(format_validation_error(error, "command line")) from None
+    choice = choose_target(args, settings)
+    web = web_settings(settings, args.host, args.port)
     try:
-        return asyncio.run(_main(args, settings, web, simulated))
+        return asyncio.run(_main(args, settings, web, choice))
     except KeyboardInterrupt:
         return 130
 
 
-async def _main(args: argparse.Namespace, settings, web, simulated: bool) -> int:  # noqa: ANN001
-    from daemon.runtime import FlightDaemon, LinkTarget
-    from daemon.sim_process import SimulatorProcess
+async def _main(args: argparse.Namespace, settings, web, choice: TargetChoice) -> int:  # noqa: ANN001
+    from daemon.runtime import FlightDaemon
+    from web.app import create_app
+    from web.security import resolve_token
+    from web.server import serve
 
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
@@ -61,42 +73,31 @@ async def _main(args: argparse.Namespace, settings, web, simulated: bool) -> int
         loop.add_signal_handler(sig, stop.set)
 
     async with contextlib.AsyncExitStack() as stack:
-        if simulated:
-            scenario = args.scenario  # None: [sim] scenario
-            sim = await stack.enter_async_context(SimulatorProcess(args.config, scenario=scenario, seed=args.seed))
-            target = LinkTarget("127.0.0.1", sim.ports, simulated=True, truth_port=sim.truth_port)
-            print(f"helideck: simulator running (scenario {scenario or 'default'}, pid {sim.pid})", flush=True)
-        else:
-            target = LinkTarget(args.drone or settings.driver.host, settings.driver.ports, simulated=False)
+        target = await stack.enter_async_context(open_target(choice, settings, args.config))
         daemon = FlightDaemon(settings, target, record=False if args.no_record else None, gamepad=False if args.no_gamepad else None)
-        print(f"helideck: connecting to {'the simulator' if simulated else 'the drone'} at {target.host}", flush=True)
         await stack.enter_async_context(daemon)
         gc.freeze()  # start-up objects never need collecting again: shorter GC pauses in the control loop
         if daemon.recorder is not None:
             print(f"helideck: recording to {daemon.recorder.path}", flush=True)
-        server_task = None
-        if not args.headless:
-            from web.app import create_app
-            from web.security import resolve_token
-            from web.server import serve
+        token = resolve_token(web)
+        app = create_app(daemon, web, token=token, pad=settings.pad, console_page=not args.headless)
+        # The file this daemon was started with: the Tuning tab saves colour profiles into it, never elsewhere.
+        app.state.config_path = Path(args.config).resolve() if args.config else default_config_path()
 
-            token = resolve_token(web)
-            app = create_app(daemon, web, token=token, pad=settings.pad)
-            # The file this daemon was started with: the Tuning tab saves colour profiles into it, never elsewhere.
-            app.state.config_path = Path(args.config).resolve() if args.config else default_config_path()
-
-            def listening(port: int) -> None:
-                host = f"[{web.host}]" if ":" in web.host else web.host
+        def listening(port: int) -> None:
+            host = f"[{web.host}]" if ":" in web.host else web.host
+            if args.headless:
+                print(f"helideck: API on http://{host}:{port}/api/ (headless: no console page)", flush=True)
+            else:
                 print(f"helideck: console on http://{host}:{port}/", flush=True)
-                if token:
-                    print(f"helideck: API token {token} (send as 'Authorization: Bearer <token>' or ?token=)", flush=True)
+            if token:
+                print(f"helideck: API token {token} (send as 'Authorization: Bearer <token>' or ?token=)", flush=True)
 
-            server_task = asyncio.create_task(serve(app, web.host, web.port, on_listening=listening), name="web")
-        waiters = [asyncio.create_task(stop.wait())]
-        if server_task is not None:
-            waiters.append(server_task)
-        done, _ = await asyncio.wait(waiters, return_when=asyncio.FIRST_COMPLETED)
-        if server_task is not None and server_task in done and server_task.exception() is not None:
+        server_task = asyncio.create_task(serve(app, web.host, web.port, on_listening=listening), name="web")
+        stopped = asyncio.create_task(stop.wait())
+        done, _ = await asyncio.wait({stopped, server_task}, return_when=asyncio.FIRST_COMPLETED)
+        stopped.cancel()
+        if server_task in done and server_task.exception() is not None:
             raise server_task.exception()
         print("helideck: stopping…", flush=True)
         stop.clear()
@@ -107,11 +108,9 @@ async def _main(args: argparse.Namespace, settings, web, simulated: bool) -> int
         outcome = shutdown.result() if shutdown.done() else "not waiting for the landing (second interrupt)"
         shutdown.cancel()
         print(f"helideck: drone {outcome}", flush=True)
-        if server_task is not None:
-            server_task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await server_task
+        server_task.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await server_task
     if daemon.recorder is not None and daemon.recorder.path is not None:
         print(f"helideck: recording closed: {daemon.recorder.path} ({daemon.recorder.messages} messages)", flush=True)
     return 0
-

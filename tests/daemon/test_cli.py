@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -39,7 +40,7 @@ def test_sigterm_while_flying_lands_first_and_closes_the_recording(tmp_path) -> 
     scenario.write_text('name = "cli-hover"\n[start]\nposition = [0.0, 0.0, 1.2]\nflying = true\n')
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     process = subprocess.Popen(
-        [*HELIDECK, "run", "--sim", "--scenario", str(scenario), "--headless", "--no-gamepad"],
+        [*HELIDECK, "run", "--sim", "--scenario", str(scenario), "--headless", "--port", "0", "--no-gamepad"],
         cwd=tmp_path, env={**env, "PYTHONPATH": str(REPO)}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     try:
@@ -66,3 +67,39 @@ def test_sigterm_while_flying_lands_first_and_closes_the_recording(tmp_path) -> 
     assert summary.returncode == 0, summary.stderr
     result = json.loads(summary.stdout)
     assert result["frames"] > 10 and result["messages"]["/navdata"] > 10 and result["has_truth"]
+
+
+def test_headless_serves_the_api_and_websockets_without_the_page(tmp_path) -> None:
+    """``--headless`` drops the console page only: REST and the telemetry WebSocket answer, ``/`` is a JSON 404."""
+    import httpx
+    from websockets.sync.client import connect
+
+    process = subprocess.Popen(
+        [*HELIDECK, "run", "--sim", "--headless", "--port", "0", "--no-gamepad", "--no-record"],
+        cwd=tmp_path, env={**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    try:
+        lines, base = [], None
+        deadline = time.monotonic() + 90
+        while base is None and time.monotonic() < deadline:
+            line = process.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if match := re.search(r"API on (http://127\.0\.0\.1:\d+)/api/ \(headless", line):
+                base = match.group(1)
+        assert base, lines
+        with httpx.Client(base_url=base, timeout=10) as client:
+            assert client.get("/api/state").json()["link"]["simulated"] is True
+            page = client.get("/")
+            assert page.status_code == 404 and "headless" in page.json()["detail"]
+            assert client.get("/static/js/main.js").status_code == 404
+        with connect(base.replace("http", "ws") + "/api/telemetry", open_timeout=10) as ws:
+            assert "mode" in json.loads(ws.recv(timeout=10))
+        process.send_signal(signal.SIGINT)
+        out, _ = process.communicate(timeout=60)
+        assert process.returncode == 0, out[-2000:]
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
