@@ -48,6 +48,7 @@ class PadSamples:
     h: np.ndarray
     arrow: np.ndarray
     arrow_twin_green: np.ndarray  # green at the arrow's place turned by half a turn
+    arrow_ref: np.ndarray  # green right beside the arrow: the same light falls on both (a shadow edge may cross the pad)
     widths: dict[str, float]
 
     @staticmethod
@@ -72,6 +73,11 @@ class PadSamples:
         centroid = tri.mean(axis=0)
         arrow = np.vstack([centroid] + [centroid + 0.45 * (v - centroid) for v in tri])
         inscribed = _inscribed_radius(tri)
+        beyond = 0.5 * (pad.arrow_distance + pad.disc_radius)
+        half_base = abs(pad.arrow_base_left[1] - pad.arrow_base_right[1]) / 2
+        side = np.radians(np.array([-1.0, 1.0])) * np.degrees(2.2 * half_base / centroid[0])
+        arrow_ref = np.vstack([[beyond, 0.0], [beyond, 0.5 * half_base], [beyond, -0.5 * half_base]]
+                              + [[centroid[0] * math.cos(a), centroid[0] * math.sin(a)] for a in side])
         return PadSamples(
             green=np.vstack((green_out, green_in, green_gap)),
             green_outer=len(green_out),
@@ -79,13 +85,15 @@ class PadSamples:
             h=h,
             arrow=arrow,
             arrow_twin_green=-arrow,
+            arrow_ref=arrow_ref,
             widths={"ring": pad.ring_width, "h": min(pad.h_leg_width_y, pad.h_bar_width_x), "arrow": 2.0 * inscribed},
         )
 
 
 @dataclass(frozen=True)
 class PartContrast:
-    """Brightness of a part over the green, in units of the green's spread; None when not judged."""
+    """Brightness of the ring and the H over the green, in units of the green's spread; the arrow's (and its twin
+    place's) over the green beside it, as a ratio to that green; None when not judged."""
 
     ring: float | None
     h: float | None
@@ -95,6 +103,8 @@ class PartContrast:
     twin_in_view: bool
     green_level: float
     green_spread: float
+    ring_ratio: float | None = None  # (ring − green) / green: what an orange part looks like in this frame's light
+    h_ratio: float | None = None
 
 
 def part_contrast(
@@ -107,7 +117,7 @@ def part_contrast(
     """
     f = 0.5 * (camera.fx + camera.fy)
     px_per_m = sim.scale * f
-    parts = (samples.green, samples.ring, samples.h, samples.arrow, samples.arrow_twin_green)
+    parts = (samples.green, samples.ring, samples.h, samples.arrow, samples.arrow_twin_green, samples.arrow_ref, -samples.arrow_ref)
     counts = [len(p) for p in parts]
     pix = from_level_plane(sim.apply(np.vstack(parts)), camera, roll, pitch)
     h, w = luma.shape[:2]
@@ -129,15 +139,32 @@ def part_contrast(
             return None
         return (float(np.median(vals[k][ins[k]])) - level) / spread
 
+    def relative(k: int, ref: int, width_m: float) -> float | None:
+        """(part − green beside it) / that green: a ratio, so the same in a shadow as in the sun."""
+        if width_m * px_per_m < _MIN_PART_PX or ins[k].mean() < _MIN_VISIBLE or ins[ref].mean() < _MIN_VISIBLE:
+            return None
+        near = vals[ref][ins[ref]]
+        near_level = float(np.median(near))
+        step = float(np.median(vals[k][ins[k]])) - near_level
+        noise = 1.4826 * float(np.median(np.abs(near - near_level))) + 2.0
+        if abs(step) < 3.0 * noise:
+            step = 0.0  # within the noise: no evidence either way in size, but it is not bright
+        return step / max(near_level, 8.0)
+
+    ring_rel = None
+    if samples.widths["ring"] * px_per_m >= _MIN_PART_PX and ins[1].mean() >= _MIN_VISIBLE_LONG:
+        ring_rel = (float(np.median(vals[1][ins[1]])) - level) / max(level, 8.0)
     return PartContrast(
         ring=judged(1, samples.widths["ring"], _MIN_VISIBLE_LONG),
         h=judged(2, samples.widths["h"], _MIN_VISIBLE_LONG),
-        arrow=judged(3, samples.widths["arrow"]),
-        twin=judged(4, samples.widths["arrow"]),
+        arrow=relative(3, 5, samples.widths["arrow"]),
+        twin=relative(4, 6, samples.widths["arrow"]),
         arrow_in_view=bool(ins[3].mean() >= _MIN_VISIBLE),
         twin_in_view=bool(ins[4].mean() >= _MIN_VISIBLE),
         green_level=level,
         green_spread=spread,
+        ring_ratio=ring_rel,
+        h_ratio=None if judged(2, samples.widths["h"], _MIN_VISIBLE_LONG) is None else (float(np.median(vals[2][ins[2]])) - level) / max(level, 8.0),
     )
 
 
@@ -161,15 +188,16 @@ def half_turn_evidence(contrast: PartContrast | None, min_contrast: float) -> tu
     (orange is about half as bright over the green as white); found above half of that, absent below
     a fifth of it, and neither in between. With neither ring nor H to calibrate it, nothing is judged.
     """
-    if contrast is None or (contrast.ring is None and contrast.h is None):
+    if contrast is None or (contrast.ring_ratio is None and contrast.h_ratio is None):
         return ArrowSeen.UNSEEN, ArrowSeen.UNSEEN
-    expected = contrast.ring if contrast.ring is not None else 0.5 * float(contrast.h)
-    expected = max(expected, 2.0 * min_contrast)
+    expected = contrast.ring_ratio if contrast.ring_ratio is not None else 0.5 * float(contrast.h_ratio)
+    if expected <= 0.0:
+        return ArrowSeen.UNSEEN, ArrowSeen.UNSEEN
 
     def seen(value: float | None) -> ArrowSeen:
         if value is None:
             return ArrowSeen.UNSEEN
-        if value > max(0.5 * expected, min_contrast):
+        if value > 0.5 * expected:
             return ArrowSeen.FOUND
         if value < 0.2 * expected:
             return ArrowSeen.ABSENT

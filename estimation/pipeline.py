@@ -170,11 +170,13 @@ class DefaultPipeline:
     _model_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     _colour_samples: dict[str, np.ndarray] = field(default_factory=dict)
     _pad_samples: PadSamples | None = None
+    _h_arm: float = 0.0
 
     def __post_init__(self) -> None:
         if self.learned is None:
             self.learned = self.profile
         self._pad_samples = PadSamples.of(self.pad)
+        self._h_arm = math.hypot(self.pad.h_leg_length_x / 2, self.pad.h_leg_offset_y)
         pts = [self.pad.h_inner_corners, self.pad.h_outer_corners, np.array([self.pad.arrow_apex])]
         self._model_points = np.vstack(pts)
         # Pad points of known colour, for re-learning the colour boxes (away from the arrow's sector).
@@ -337,6 +339,11 @@ class DefaultPipeline:
             fused_sim, half_turn = self._decide_half_turn(fused_sim, contrast, yaw_meas, timestamp)
             used = tuple(m for m in used if m != "arrow") + ((half_turn,) if half_turn is not None else ())
         residual = disc.rms_px if disc is not None else 0.0
+        fused_sim = self._with_systematic(fused_sim)
+        if circle_sim is not None:
+            circle_sim = self._with_systematic(circle_sim)
+        if corner_sim is not None:
+            corner_sim = self._with_systematic(corner_sim)
         estimate = self._report(fused_sim, roll, pitch, att_sigma, yaw_observed, half_turn is not None, timestamp, used, residual)
         if estimate is None:
             return self._nothing("pose out of range", per_method)
@@ -385,6 +392,24 @@ class DefaultPipeline:
         if tracked is not None:
             return (sim if abs(wrap_angle(sim.yaw - tracked)) < math.pi / 2 else twin), "tracking"
         return sim, None
+
+    def _with_systematic(self, sim: Similarity) -> Similarity:
+        """Add the error every feature of a frame shares: an edge or corner found ``edge_bias_px`` off in the same way
+        everywhere (blur, compression, colour bleeding at the rim) does not average out over many points.
+
+        A common radial shift scales the pad by ``bias / radius_px``; a common sideways one moves its centre by
+        ``bias`` pixels; turning the pattern by it costs ``bias / arm_px`` radians (the H's half size in pixels).
+        """
+        bias = self.params.edge_bias_px
+        radius_px = sim.scale * self.pad.disc_radius * self.focal
+        cov = sim.covariance.copy()
+        cov[0, 0] += (sim.scale * bias / max(radius_px, 1e-9)) ** 2
+        arm_px = sim.scale * self._h_arm * self.focal  # the H's corners are what turn the pattern when there are any
+        if cov[1, 1] < 1.0:  # a yaw that was measured (an unknown one already spans the circle)
+            cov[1, 1] += (bias / max(arm_px, 1e-9)) ** 2
+        cov[2, 2] += (bias / self.focal) ** 2
+        cov[3, 3] += (bias / self.focal) ** 2
+        return Similarity(sim.scale, sim.yaw, sim.tx, sim.ty, cov, sim.rms)
 
     def _tracked_yaw(self, timestamp: float) -> float | None:
         last = self._last

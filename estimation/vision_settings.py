@@ -65,6 +65,7 @@ class DefaultVisionSettings(BaseModel):
     free_tilt_sigma_deg: float = Field(30.0, gt=0, description="tilt prior when no navdata attitude is given")
     edge_sigma_px: float = Field(0.15, gt=0, description="noise of one sub-pixel edge point")
     corner_sigma_px: float = Field(0.3, gt=0, description="noise of one refined corner")
+    edge_bias_px: float = Field(ge=0, description="px; the localisation error all of a frame's edges and corners share (blur, compression), which many points do not average out")
     yaw_min_disc_radius_px: float = Field(8.0, gt=0, description="below this the arrow is not resolvable")
     yaw_bins: int = Field(360, ge=36, description="angular resolution of the yaw correlation")
     agreement_min_contrast: float = Field(

@@ -113,8 +113,8 @@ def test_estimate_is_consistent_with_its_covariance(render, default_pipeline):
     est = default_pipeline.process(image, attitude, 0.0).estimate
     err = np.array([est.x - 0.05, est.y - 0.03, est.z - 3.0])
     assert np.all(np.abs(err) < 5 * est.std[:3])
-    # the tilt prior dominates x/y at height: their std grows with height, z's stays small
-    assert est.std[0] > est.std[2]
+    # the navdata tilt's own error moves the pad's apparent place by about z·σ_tilt: x/y's std carries it
+    assert est.std[0] > 0.9 * 3.0 * math.radians(0.5) and est.std[1] > 0.9 * 3.0 * math.radians(0.5)
 
 
 def test_lighting_change_is_survived_and_learned(render, default_pipeline, settings):
