@@ -36,6 +36,18 @@ def fill_disc(mask: np.ndarray) -> np.ndarray:
     return cv2.bitwise_or(mask, holes)
 
 
+def close_disc(mask: np.ndarray, kernel_px: int = 15, iterations: int = 6) -> np.ndarray:
+    """The green mask closed over everything it surrounds (the thesis' "pixels inside green").
+
+    A morphological closing (dilate, then erode with nothing beyond the border) fills the ring, the arrow and
+    the H even when the disc runs out of the picture, where a flood fill from the border leaks in through the
+    ring and leaves the H outside (0.5 m above the pad).
+    """
+    kernel = np.ones((kernel_px, kernel_px), np.uint8)
+    grown = cv2.dilate(mask, kernel, iterations=iterations)
+    return cv2.erode(grown, kernel, iterations=iterations, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+
+
 def thesis_edge_points(green_mask: np.ndarray, low: float, high: float, aperture: int) -> np.ndarray:
     """Canny edge points (x, y) of the filled green disc (Listing 4.3)."""
     filled = fill_disc(green_mask)

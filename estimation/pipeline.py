@@ -20,8 +20,8 @@ import numpy as np
 from estimation.agreement import ArrowSeen, PadSamples, half_turn_evidence, half_turned, model_disagrees, part_contrast
 from estimation.camera import CameraModel
 from estimation.features import (
+    close_disc,
     disc_contour,
-    fill_disc,
     green_hull,
     greenness,
     h_polygon,
@@ -66,9 +66,10 @@ class ThesisPipeline:
     """Thesis §4.1 as written: denoise, segment, three methods, first available by priority (§4.1.5).
 
     One deviation, for a fair baseline on a ship: the white and orange masks
-    are taken inside the (filled) green disc, because the deck's grey passes
-    the thesis' simulator 'white' box and its yellow lines the 'orange' one;
-    the thesis' Gazebo world had neither.
+    are taken inside the green disc (closed over what it surrounds, as the
+    thesis' own code finds the pixels inside green), because the deck's grey
+    passes the thesis' simulator 'white' box and its yellow lines the 'orange'
+    one; the thesis' Gazebo world had neither.
     """
 
     pad: PadGeometry
@@ -82,7 +83,7 @@ class ThesisPipeline:
         image = cv2.fastNlMeansDenoisingColored(image_bgr, None, p.denoise_h, p.denoise_h_colour, p.denoise_template_px, p.denoise_search_px)
         hsv = to_hsv(image)
         green = segment(hsv, self.profile.green)
-        disc = fill_disc(green)
+        disc = close_disc(green)  # as the thesis' code does: a flood fill loses the H when the ring leaves the picture
         orange = cv2.bitwise_and(segment(hsv, self.profile.orange), disc)
         white = cv2.bitwise_and(segment(hsv, self.profile.white), disc)
         green_on_border = touches_border(green)

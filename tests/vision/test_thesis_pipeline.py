@@ -61,3 +61,13 @@ def test_no_pad_reports_nothing(render, thesis_pipeline):
     image, attitude = render(4.0, 2.5, 2.0)
     result = thesis_pipeline.process(image, attitude, 0.0)
     assert result.estimate is None and result.method is None
+
+
+def test_finds_the_pad_at_half_a_metre_as_the_thesis_code_does(render, thesis_pipeline):
+    # At 0.5 m the ring runs out of the picture; the thesis' code still finds the pad (by the H's corners or the arrow).
+    found = 0
+    for k, yaw in enumerate((0.0, 50.0, 100.0, 150.0, -160.0, -110.0, -60.0, -20.0)):
+        image, attitude = render(-0.15, 0.0, 0.5, yaw_deg=yaw, seed=40 + k)
+        result = thesis_pipeline.process(image, attitude, 0.0)
+        found += result.estimate is not None and abs(result.estimate.z - 0.5) < 0.25
+    assert found == 8
