@@ -1,10 +1,13 @@
-"""Named errors that reach the user as one line, never as a traceback."""
+"""Named errors that reach the user as one line, never as a traceback.
 
-from pydantic import ValidationError
+The base class and the validation-error formatter live in
+:mod:`estimation.errors` so that lower layers can use them; they are
+re-exported here for the daemon's own code.
+"""
 
+from estimation.errors import HelideckError, format_validation_error
 
-class HelideckError(Exception):
-    """Base of every error the command line reports as ``helideck: error: <message>``."""
+__all__ = ["CommandError", "ConfigError", "HelideckError", "format_validation_error"]
 
 
 class ConfigError(HelideckError):
@@ -13,12 +16,3 @@ class ConfigError(HelideckError):
 
 class CommandError(HelideckError):
     """A command was given bad input (a file that does not exist, a malformed argument)."""
-
-
-def format_validation_error(error: ValidationError, source: str) -> str:
-    """One line per problem, ``source: key 'a.b': message``, so a bad value names its key."""
-    problems = []
-    for item in error.errors():
-        key = ".".join(str(part) for part in item["loc"]) or "<root>"
-        problems.append(f"{source}: key {key!r}: {item['msg']}")
-    return "; ".join(problems)

@@ -30,33 +30,33 @@ class GamepadAxes(BaseModel):
     """SDL axis indices (pygame's PS4 layout by default)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    left_x: int = Field(0, ge=0)
-    left_y: int = Field(1, ge=0)
-    right_x: int = Field(2, ge=0)
-    right_y: int = Field(3, ge=0)
+    left_x: int = Field(ge=0)
+    left_y: int = Field(ge=0)
+    right_x: int = Field(ge=0)
+    right_y: int = Field(ge=0)
 
 
 class GamepadButtons(BaseModel):
     """SDL button indices (pygame's PS4 layout by default: Cross 0, Circle 1, Options 6, L1 9, R1 10)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    takeoff: int = Field(0, ge=0, description="Cross")
-    land: int = Field(1, ge=0, description="Circle")
-    emergency: int = Field(10, ge=0, description="R1")
-    toggle_mode: int = Field(9, ge=0, description="L1")
-    autoland: int = Field(6, ge=0, description="Start / Options")
+    takeoff: int = Field(ge=0, description="Cross")
+    land: int = Field(ge=0, description="Circle")
+    emergency: int = Field(ge=0, description="R1")
+    toggle_mode: int = Field(ge=0, description="L1")
+    autoland: int = Field(ge=0, description="Start / Options")
 
 
 class GamepadSettings(BaseModel):
     """``[gamepad]``: which pad inputs mean what, and how they are filtered."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    enabled: bool = True
-    poll_hz: float = Field(100.0, gt=0.0, le=1000.0, description="event polls per second")
-    dead_zone: float = Field(0.08, ge=0.0, lt=1.0, description="stick deflection read as zero")
-    autoland_planner: Literal["autonomous", "thesis"] = Field("autonomous", description="landing that Start begins")
-    axes: GamepadAxes = GamepadAxes()
-    buttons: GamepadButtons = GamepadButtons()
+    enabled: bool
+    poll_hz: float = Field(gt=0.0, le=1000.0, description="event polls per second")
+    dead_zone: float = Field(ge=0.0, lt=1.0, description="stick deflection read as zero")
+    autoland_planner: Literal["autonomous", "thesis"] = Field(description="landing that Start begins")
+    axes: GamepadAxes
+    buttons: GamepadButtons
 
 
 class GamepadAction(StrEnum):

@@ -71,13 +71,13 @@ class RecorderSettings(BaseModel):
     """``[recorder]``: where flights go and how much of the camera is kept."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    enabled: bool = True
-    directory: str = Field("recordings", description="relative to the working directory")
-    frame_hz: float = Field(15.0, ge=0.0, le=60.0, description="camera frames kept per second (0: none)")
-    jpeg_quality: int = Field(85, ge=10, le=100)
-    flush_s: float = Field(0.2, gt=0.0, le=5.0, description="batch period of the writer")
-    buffer_messages: int = Field(20000, ge=100, description="messages held while the disk is slow; oldest dropped beyond")
-    chunk_bytes: int = Field(1 << 20, ge=1 << 14)
+    enabled: bool
+    directory: str = Field(description="relative to the working directory")
+    frame_hz: float = Field(ge=0.0, le=60.0, description="camera frames kept per second (0: none)")
+    jpeg_quality: int = Field(ge=10, le=100)
+    flush_s: float = Field(gt=0.0, le=5.0, description="batch period of the writer")
+    buffer_messages: int = Field(ge=100, description="messages held while the disk is slow; oldest dropped beyond")
+    chunk_bytes: int = Field(ge=1 << 14)
 
 
 def to_jsonable(value: Any) -> Any:

@@ -11,10 +11,10 @@ from daemon.vision_worker import VisionWorkerSettings
 
 class DaemonSettings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-    target: Literal["sim", "drone"] = Field("sim", description="what `helideck run` flies without --drone/--sim: the built-in simulator or [driver] host")
-    snapshot_hz: float = Field(25.0, ge=20.0, le=100.0, description="telemetry() rate for the console and external controllers")
-    transitions_kept: int = Field(30, ge=1, le=1000, description="recent transitions carried in each snapshot")
-    shutdown: Literal["land", "hover"] = Field("land", description="what Ctrl-C / SIGTERM does while flying before the process exits")
-    shutdown_timeout_s: float = Field(15.0, gt=0.0, le=120.0, description="longest wait for the drone to land on shutdown")
-    raw_jpeg_hz: float = Field(10.0, ge=0.0, le=60.0, description="console frames encoded in the daemon while the vision worker is down")
-    vision_worker: VisionWorkerSettings = VisionWorkerSettings()
+    target: Literal["sim", "drone"] = Field(description="what `helideck run` flies without --drone/--sim: the built-in simulator or [driver] host")
+    snapshot_hz: float = Field(ge=20.0, le=100.0, description="telemetry() rate for the console and external controllers")
+    transitions_kept: int = Field(ge=1, le=1000, description="recent transitions carried in each snapshot")
+    shutdown: Literal["land", "hover"] = Field(description="what Ctrl-C / SIGTERM does while flying before the process exits")
+    shutdown_timeout_s: float = Field(gt=0.0, le=120.0, description="longest wait for the drone to land on shutdown")
+    raw_jpeg_hz: float = Field(ge=0.0, le=60.0, description="console frames encoded in the daemon while the vision worker is down")
+    vision_worker: VisionWorkerSettings

@@ -44,13 +44,13 @@ class VisionWorkerSettings(BaseModel):
     """``[daemon.vision_worker]``: size of the frame slot and how results come back."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    max_width: int = Field(1280, gt=0, description="largest frame the slot holds, px")
-    max_height: int = Field(720, gt=0)
-    jpeg_quality: int = Field(70, ge=10, le=100, description="quality of the annotated frame sent back")
-    annotate: bool = Field(True, description="draw the detected features for the console")
-    restart_delay_s: float = Field(0.2, ge=0.0, le=10.0, description="pause before restarting a dead worker")
-    start_timeout_s: float = Field(30.0, gt=0.0, description="how long a new worker may take to import and build its pipeline")
-    nice: int = Field(5, ge=0, le=19, description="CPU niceness added to the worker: a saturated pipeline must never starve control or the emergency stop")
+    max_width: int = Field(gt=0, description="largest frame the slot holds, px")
+    max_height: int = Field(gt=0)
+    jpeg_quality: int = Field(ge=10, le=100, description="quality of the annotated frame sent back")
+    annotate: bool = Field(description="draw the detected features for the console")
+    restart_delay_s: float = Field(ge=0.0, le=10.0, description="pause before restarting a dead worker")
+    start_timeout_s: float = Field(gt=0.0, description="how long a new worker may take to import and build its pipeline")
+    nice: int = Field(ge=0, le=19, description="CPU niceness added to the worker: a saturated pipeline must never starve control or the emergency stop")
 
 
 @dataclass(frozen=True, slots=True)

@@ -25,13 +25,13 @@ class BaselineSettings(BaseModel):
     """``[filter]``: the thesis chain (filter windows, dead reckoning, stated uncertainty)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    median_window: int = Field(3, ge=1, le=50, description="M of eq. 4.15")
-    mean_window: int = Field(3, ge=1, le=50, description="N of eq. 4.15")
-    vision_timeout_s: float = Field(0.5, gt=0, description="after this without a fix the source reads dead reckoning")
-    reset_after_gap_s: float = Field(1.0, gt=0, description="a vision gap this long empties the filter windows")
-    drift_std_per_s: float = Field(0.05, ge=0, description="m/s; dead-reckoning position std growth per second since the fix")
-    yaw_drift_std_per_s: float = Field(0.01, ge=0, description="rad/s; dead-reckoning yaw std growth")
-    dead_reckoning: DeadReckoningSettings = Field(default_factory=DeadReckoningSettings)
+    median_window: int = Field(ge=1, le=50, description="M of eq. 4.15")
+    mean_window: int = Field(ge=1, le=50, description="N of eq. 4.15")
+    vision_timeout_s: float = Field(gt=0, description="after this without a fix the source reads dead reckoning")
+    reset_after_gap_s: float = Field(gt=0, description="a vision gap this long empties the filter windows")
+    drift_std_per_s: float = Field(ge=0, description="m/s; dead-reckoning position std growth per second since the fix")
+    yaw_drift_std_per_s: float = Field(ge=0, description="rad/s; dead-reckoning yaw std growth")
+    dead_reckoning: DeadReckoningSettings
 
     @property
     def filter(self) -> FilterSettings:

@@ -5,9 +5,6 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-# Default mounting: image up = body forward, image right = body right, looking down.
-DOWNWARD_R_BC: tuple[tuple[float, float, float], ...] = ((0.0, -1.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 0.0, -1.0))
-
 
 class CameraModel(BaseModel):
     """Intrinsics, distortion and mounting of one camera profile."""
@@ -20,11 +17,10 @@ class CameraModel(BaseModel):
     cx: float
     cy: float
     distortion: tuple[float, ...] = Field(
-        default=(), description="OpenCV distortion coefficients (k1, k2, p1, p2[, k3...]); empty for none"
+        description="OpenCV distortion coefficients (k1, k2, p1, p2[, k3...]); empty for none"
     )
     offset: tuple[float, float, float] = Field(description="camera position in the body frame, metres")
     rotation_columns: tuple[tuple[float, float, float], ...] = Field(
-        default=DOWNWARD_R_BC,
         description="x_C, y_C, z_C expressed in the body frame (the columns of R_BC)",
     )
 

@@ -24,9 +24,9 @@ class DeadReckoningSettings(BaseModel):
     """``[filter.dead_reckoning]``: thesis §4.3 corrections."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    calibration_s: float = Field(10.0, ge=0, description="standstill time averaged into the bias (thesis: 10 s)")
-    velocity_deadband: float = Field(0.02, ge=0, description="m/s; body-velocity components below this count as zero")
-    max_step_s: float = Field(0.5, gt=0, description="a navdata gap longer than this is not integrated across")
+    calibration_s: float = Field(ge=0, description="standstill time averaged into the bias (thesis: 10 s)")
+    velocity_deadband: float = Field(ge=0, description="m/s; body-velocity components below this count as zero")
+    max_step_s: float = Field(gt=0, description="a navdata gap longer than this is not integrated across")
 
 
 @dataclass(frozen=True, slots=True)

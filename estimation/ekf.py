@@ -39,50 +39,50 @@ class EkfSettings(BaseModel):
     """``[ekf]``: noise densities, gates and the latency history of the EKF."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    accel_noise: float = Field(1.0, gt=0, description="m/s² white horizontal acceleration density of the drone")
-    accel_noise_z: float = Field(0.6, gt=0, description="m/s² white vertical acceleration density of the drone")
-    yaw_noise: float = Field(0.05, gt=0, description="rad/√s random walk of yaw beyond the IMU's increments")
-    heave_period_s: float = Field(8.0, gt=0, description="assumed natural period of the deck heave")
-    heave_damping: float = Field(0.3, ge=0, description="damping ratio of the heave oscillator model")
-    heave_noise: float = Field(0.15, gt=0, description="m/s² white acceleration density driving the heave")
-    bias_noise: float = Field(0.02, gt=0, description="m/s/√s random walk of the optical-flow velocity bias")
-    velocity_std: float = Field(0.08, gt=0, description="m/s navdata velocity measurement noise")
-    altitude_std: float = Field(0.03, gt=0, description="m ultrasound altitude noise")
-    altitude_max: float = Field(6.0, gt=0, description="m; the ultrasound is not trusted above this")
-    altitude_offset: float = Field(0.05, ge=0, description="m the body origin sits above the deck when the ultrasound reads 0 (standing)")
+    accel_noise: float = Field(gt=0, description="m/s² white horizontal acceleration density of the drone")
+    accel_noise_z: float = Field(gt=0, description="m/s² white vertical acceleration density of the drone")
+    yaw_noise: float = Field(gt=0, description="rad/√s random walk of yaw beyond the IMU's increments")
+    heave_period_s: float = Field(gt=0, description="assumed natural period of the deck heave")
+    heave_damping: float = Field(ge=0, description="damping ratio of the heave oscillator model")
+    heave_noise: float = Field(gt=0, description="m/s² white acceleration density driving the heave")
+    bias_noise: float = Field(gt=0, description="m/s/√s random walk of the optical-flow velocity bias")
+    velocity_std: float = Field(gt=0, description="m/s navdata velocity measurement noise")
+    altitude_std: float = Field(gt=0, description="m ultrasound altitude noise")
+    altitude_max: float = Field(gt=0, description="m; the ultrasound is not trusted above this")
+    altitude_offset: float = Field(ge=0, description="m the body origin sits above the deck when the ultrasound reads 0 (standing)")
     altitude_over_pad_radius: float = Field(
-        1.5, gt=0, description="m; the ultrasound only sees the deck within this horizontal distance of the pad"
+        gt=0, description="m; the ultrasound only sees the deck within this horizontal distance of the pad"
     )
-    navdata_vz_relative: bool = Field(False, description="navdata vz is relative to the surface below (not to the sea)")
+    navdata_vz_relative: bool = Field(description="navdata vz is relative to the surface below (not to the sea)")
     vision_std_floor: tuple[float, float] = Field(
-        (0.002, 0.005), description="(m, rad) lower bound on the vision fix's stated std, position and yaw"
+        description="(m, rad) lower bound on the vision fix's stated std, position and yaw"
     )
-    vision_gate: float = Field(25.0, gt=0, description="Mahalanobis² gate for vision fixes (outliers beyond are dropped)")
-    navdata_gate: float = Field(30.0, gt=0, description="Mahalanobis² gate for navdata velocity and altitude")
-    reinit_after_rejects: int = Field(5, ge=1, description="consecutive rejected, mutually consistent fixes that restart the filter on vision")
-    reinit_after_s: float = Field(1.0, gt=0, description="...and they must span at least this long (a false detection seldom persists)")
-    init_fixes: int = Field(3, ge=1, description="consecutive consistent fixes needed to start (or restart) the filter")
+    vision_gate: float = Field(gt=0, description="Mahalanobis² gate for vision fixes (outliers beyond are dropped)")
+    navdata_gate: float = Field(gt=0, description="Mahalanobis² gate for navdata velocity and altitude")
+    reinit_after_rejects: int = Field(ge=1, description="consecutive rejected, mutually consistent fixes that restart the filter on vision")
+    reinit_after_s: float = Field(gt=0, description="...and they must span at least this long (a false detection seldom persists)")
+    init_fixes: int = Field(ge=1, description="consecutive consistent fixes needed to start (or restart) the filter")
     init_window_s: float = Field(
-        2.5, gt=0, description="s within which those fixes must fall (long enough for init_fixes when vision is starved to ~1 fps)"
+        gt=0, description="s within which those fixes must fall (long enough for init_fixes when vision is starved to ~1 fps)"
     )
-    reinit_spread: float = Field(0.15, gt=0, description="m; rejected fixes count as consistent when within this of each other")
+    reinit_spread: float = Field(gt=0, description="m; rejected fixes count as consistent when within this of each other")
     vision_min_height: float = Field(
-        0.0, ge=0, description="m; below this ultrasound height fixes are ignored (the camera sees only part of the pad; dead reckoning bridges the last decimetres)"
+        ge=0, description="m; below this ultrasound height fixes are ignored (the camera sees only part of the pad; dead reckoning bridges the last decimetres)"
     )
-    max_fix_std: float = Field(0.5, gt=0, description="m; fixes whose own stated std exceeds this carry no usable information and are dropped")
-    altitude_check: float = Field(0.15, gt=0, description="m; a fix whose height disagrees with the ultrasound by more (plus 10 %) is dropped")
-    vision_timeout_s: float = Field(0.5, gt=0, description="after this without a fix the source reads dead reckoning")
+    max_fix_std: float = Field(gt=0, description="m; fixes whose own stated std exceeds this carry no usable information and are dropped")
+    altitude_check: float = Field(gt=0, description="m; a fix whose height disagrees with the ultrasound by more (plus 10 %) is dropped")
+    vision_timeout_s: float = Field(gt=0, description="after this without a fix the source reads dead reckoning")
     video_latency_s: float = Field(
-        0.1, ge=0, le=1.0, description="s from image capture to the frame's reception stamp (subtracted to get the capture time)"
+        ge=0, le=1.0, description="s from image capture to the frame's reception stamp (subtracted to get the capture time)"
     )
-    history_s: float = Field(1.0, gt=0, description="how far back a late vision fix can be applied at its capture time")
-    navdata_update_hz: float = Field(50.0, gt=0, description="navdata updates per second used (higher rates are decimated)")
+    history_s: float = Field(gt=0, description="how far back a late vision fix can be applied at its capture time")
+    navdata_update_hz: float = Field(gt=0, description="navdata updates per second used (higher rates are decimated)")
     navdata_reanchor_after: int = Field(
-        10, ge=1, description="consecutive gated-out navdata updates after which velocity and height are re-anchored on navdata (a fall or a crash outruns the model)"
+        ge=1, description="consecutive gated-out navdata updates after which velocity and height are re-anchored on navdata (a fall or a crash outruns the model)"
     )
-    initial_velocity_std: float = Field(0.5, gt=0)
-    initial_heave_std: float = Field(0.1, gt=0)
-    initial_bias_std: float = Field(0.1, gt=0)
+    initial_velocity_std: float = Field(gt=0)
+    initial_heave_std: float = Field(gt=0)
+    initial_bias_std: float = Field(gt=0)
 
 
 @dataclass(slots=True)

@@ -35,15 +35,15 @@ class TuningSettings(BaseModel):
     """``[tuning]``: how a suggestion turns pixel statistics into HSV boxes."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    flood_step: float = Field(6.0, gt=0, le=64, description="largest colour step between neighbouring pixels of the disc, 8-bit BGR units")
-    flood_tolerance: float = Field(60.0, gt=0, le=255, description="largest difference from the clicked colour anywhere on the disc, 8-bit BGR")
-    flood_fixed_tolerance: float = Field(18.0, gt=0, le=128, description="fallback fill: reach from the clicked colour, 8-bit BGR")
-    min_disc_px: int = Field(200, gt=0, description="a flood smaller than this is not the disc: click elsewhere")
-    min_colour_px: int = Field(30, gt=0, description="fewest pixels of orange or white needed to set its box")
-    percentile: float = Field(1.0, ge=0, lt=20, description="tails cut from each side of a statistic, percent")
-    hue_margin_deg: float = Field(8.0, ge=0, le=90)
-    saturation_margin: float = Field(10.0, ge=0, le=50, description="percent")
-    value_margin: float = Field(12.0, ge=0, le=50, description="percent")
+    flood_step: float = Field(gt=0, le=64, description="largest colour step between neighbouring pixels of the disc, 8-bit BGR units")
+    flood_tolerance: float = Field(gt=0, le=255, description="largest difference from the clicked colour anywhere on the disc, 8-bit BGR")
+    flood_fixed_tolerance: float = Field(gt=0, le=128, description="fallback fill: reach from the clicked colour, 8-bit BGR")
+    min_disc_px: int = Field(gt=0, description="a flood smaller than this is not the disc: click elsewhere")
+    min_colour_px: int = Field(gt=0, description="fewest pixels of orange or white needed to set its box")
+    percentile: float = Field(ge=0, lt=20, description="tails cut from each side of a statistic, percent")
+    hue_margin_deg: float = Field(ge=0, le=90)
+    saturation_margin: float = Field(ge=0, le=50, description="percent")
+    value_margin: float = Field(ge=0, le=50, description="percent")
 
 
 class TuningError(ValueError):

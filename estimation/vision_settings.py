@@ -17,69 +17,69 @@ class ThesisVisionSettings(BaseModel):
     """Constants of the thesis' pipeline exactly as §4.1 lists them."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    denoise_h: float = Field(10, gt=0, description="fastNlMeansDenoisingColored h")
-    denoise_h_colour: float = Field(10, gt=0)
-    denoise_template_px: int = Field(7, gt=0)
-    denoise_search_px: int = Field(21, gt=0)
-    canny_low: float = Field(100, ge=0)
-    canny_high: float = Field(200, ge=0)
-    canny_aperture: int = Field(3, ge=3, le=7)
-    harris_block: int = Field(7, gt=0)
-    harris_aperture: int = Field(9, ge=1, le=31)
-    harris_k: float = Field(0.04, gt=0)
-    harris_threshold: float = Field(0.01, gt=0, lt=1, description="fraction of the strongest response kept as corner area")
-    corner_blur_px: int = Field(9, gt=0)
-    subpix_window_px: int = Field(5, gt=0)
-    subpix_max_iter: int = Field(100, gt=0)
-    subpix_eps: float = Field(0.001, gt=0)
-    border_margin_px: int = Field(7, ge=0, description="corners this close to the image border are discarded")
-    intensity_blur_px: int = Field(51, gt=0, description="kernel of the blur giving the average around a corner")
-    inner_corner_low: float = Field(160, ge=0, le=255)
-    inner_corner_high: float = Field(210, ge=0, le=255)
-    inner_corner_ideal: float = Field(191, ge=0, le=255)
-    white_limit: float = Field(191, ge=0, le=255, description="I_LIM of Algorithm 1")
+    denoise_h: float = Field(gt=0, description="fastNlMeansDenoisingColored h")
+    denoise_h_colour: float = Field(gt=0)
+    denoise_template_px: int = Field(gt=0)
+    denoise_search_px: int = Field(gt=0)
+    canny_low: float = Field(ge=0)
+    canny_high: float = Field(ge=0)
+    canny_aperture: int = Field(ge=3, le=7)
+    harris_block: int = Field(gt=0)
+    harris_aperture: int = Field(ge=1, le=31)
+    harris_k: float = Field(gt=0)
+    harris_threshold: float = Field(gt=0, lt=1, description="fraction of the strongest response kept as corner area")
+    corner_blur_px: int = Field(gt=0)
+    subpix_window_px: int = Field(gt=0)
+    subpix_max_iter: int = Field(gt=0)
+    subpix_eps: float = Field(gt=0)
+    border_margin_px: int = Field(ge=0, description="corners this close to the image border are discarded")
+    intensity_blur_px: int = Field(gt=0, description="kernel of the blur giving the average around a corner")
+    inner_corner_low: float = Field(ge=0, le=255)
+    inner_corner_high: float = Field(ge=0, le=255)
+    inner_corner_ideal: float = Field(ge=0, le=255)
+    white_limit: float = Field(ge=0, le=255, description="I_LIM of Algorithm 1")
 
 
 class AdaptiveColourSettings(BaseModel):
     """Re-learning of the colour boxes from confident detections (thesis §6.1)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    enabled: bool = True
-    rate: float = Field(0.05, gt=0, le=1, description="blend factor per confident frame")
-    spread: float = Field(3.0, gt=0, description="box half-width in standard deviations")
-    min_width: tuple[float, float, float] = Field((20.0, 20.0, 20.0), description="minimum box width H°, S%, V%")
-    min_confidence_px: float = Field(0.5, gt=0, description="edge RMS below which a detection teaches colours")
+    enabled: bool
+    rate: float = Field(gt=0, le=1, description="blend factor per confident frame")
+    spread: float = Field(gt=0, description="box half-width in standard deviations")
+    min_width: tuple[float, float, float] = Field(description="minimum box width H°, S%, V%")
+    min_confidence_px: float = Field(gt=0, description="edge RMS below which a detection teaches colours")
 
 
 class DefaultVisionSettings(BaseModel):
     """Tunables of the fast, tilt-compensated default pipeline."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    min_disc_area_px: float = Field(40, gt=0, description="smaller green blobs are noise")
-    edge_search_px: float = Field(3.0, gt=0, description="half-length of the sub-pixel search along the edge normal")
-    edge_points_max: int = Field(360, ge=16, description="edge points kept for the fit (evenly subsampled)")
-    edge_outlier_px: float = Field(1.5, gt=0, description="edge points farther than this from the fitted disc are dropped")
-    corner_window_px: int = Field(3, ge=1, description="cornerSubPix half window")
-    corner_outlier_px: float = Field(2.0, gt=0, description="RANSAC inlier threshold for point features")
-    attitude_sigma_deg: float = Field(0.5, gt=0, description="navdata roll/pitch noise, weighs the tilt prior")
-    free_tilt_sigma_deg: float = Field(30.0, gt=0, description="tilt prior when no navdata attitude is given")
-    edge_sigma_px: float = Field(0.15, gt=0, description="noise of one sub-pixel edge point")
-    corner_sigma_px: float = Field(0.3, gt=0, description="noise of one refined corner")
-    yaw_min_disc_radius_px: float = Field(8.0, gt=0, description="below this the arrow is not resolvable")
-    yaw_bins: int = Field(360, ge=36, description="angular resolution of the yaw correlation")
-    adaptive: AdaptiveColourSettings = AdaptiveColourSettings()
+    min_disc_area_px: float = Field(gt=0, description="smaller green blobs are noise")
+    edge_search_px: float = Field(gt=0, description="half-length of the sub-pixel search along the edge normal")
+    edge_points_max: int = Field(ge=16, description="edge points kept for the fit (evenly subsampled)")
+    edge_outlier_px: float = Field(gt=0, description="edge points farther than this from the fitted disc are dropped")
+    corner_window_px: int = Field(ge=1, description="cornerSubPix half window")
+    corner_outlier_px: float = Field(gt=0, description="RANSAC inlier threshold for point features")
+    attitude_sigma_deg: float = Field(gt=0, description="navdata roll/pitch noise, weighs the tilt prior")
+    free_tilt_sigma_deg: float = Field(gt=0, description="tilt prior when no navdata attitude is given")
+    edge_sigma_px: float = Field(gt=0, description="noise of one sub-pixel edge point")
+    corner_sigma_px: float = Field(gt=0, description="noise of one refined corner")
+    yaw_min_disc_radius_px: float = Field(gt=0, description="below this the arrow is not resolvable")
+    yaw_bins: int = Field(ge=36, description="angular resolution of the yaw correlation")
+    adaptive: AdaptiveColourSettings
 
 
 class VisionSettings(BaseModel):
     """The ``[vision]`` section: active colour profile, profiles, both pipelines' parameters."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    pipeline: str = Field("default", pattern="^(default|thesis)$")
-    profile: str = Field("sim", description="key of hsv_profiles in use")
-    camera: str = Field("sim", description="camera profile the vision worker uses (key of [cameras])")
+    pipeline: str = Field(pattern="^(default|thesis)$")
+    profile: str = Field(description="key of hsv_profiles in use")
+    camera: str = Field(description="camera profile the vision worker uses (key of [cameras])")
     hsv_profiles: dict[str, HsvProfile]
-    thesis: ThesisVisionSettings = ThesisVisionSettings()
-    default: DefaultVisionSettings = DefaultVisionSettings()
+    thesis: ThesisVisionSettings
+    default: DefaultVisionSettings
 
     @model_validator(mode="after")
     def _profile_exists(self) -> "VisionSettings":

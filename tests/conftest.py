@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TypeVar
 
 import pytest
+from pydantic import BaseModel
 
 from daemon.settings import Settings, load_settings
 
@@ -13,11 +15,22 @@ REPO = Path(__file__).resolve().parent.parent
 # ../shared beside the checkout (as CI lays it); HELIDECK_SHARED overrides.
 SHARED = Path(os.environ.get("HELIDECK_SHARED", REPO.parent / "shared"))
 FIXTURES = SHARED / "fixtures" / "ardrone2"
+SectionT = TypeVar("SectionT", bound=BaseModel)
+
+
+def shipped_settings() -> Settings:
+    """The shipped defaults alone (no user file, no HELIDECK_* variables): tests build their settings from these."""
+    return load_settings(REPO / "config.toml", environ={}, overrides=())
+
+
+def changed(section: SectionT, **update: object) -> SectionT:
+    """``section`` with some values changed, validated as the loader validates (a bad value still raises)."""
+    return type(section).model_validate({**section.model_dump(), **update})
 
 
 @pytest.fixture(scope="session")
 def settings() -> Settings:
-    return load_settings(REPO / "config.toml")
+    return shipped_settings()
 
 
 @pytest.fixture(scope="session")

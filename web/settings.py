@@ -28,17 +28,17 @@ class WebSettings(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    host: str = Field(default="127.0.0.1", min_length=1, description="bind address; off loopback a token is required")
-    port: int = Field(default=8000, ge=0, le=65535, description="TCP port; 0 picks a free one")
-    token: str = Field(default="", description="bearer token; empty = generate one when bound off loopback")
-    command_rate_hz: float = Field(default=5.0, gt=0, le=1000, description="sustained state-changing calls per client")
-    command_burst: int = Field(default=10, ge=1, le=10000, description="calls a client may make back to back")
-    external_rate_hz: float = Field(default=60.0, gt=0, le=1000, description="external controller velocity commands per client")
-    external_burst: int = Field(default=30, ge=1, le=10000)
-    telemetry_hz: float = Field(default=25.0, ge=20, le=200, description="WebSocket telemetry push rate (issue 6: >= 20 Hz)")
-    mjpeg_fps: float = Field(default=20.0, ge=1, le=60, description="most frames a video client is sent per second")
-    send_timeout_s: float = Field(default=2.0, gt=0, le=60, description="a client that cannot take one message this long is dropped")
-    max_stream_clients: int = Field(default=16, ge=1, le=1000, description="concurrent video + telemetry connections")
+    host: str = Field(min_length=1, description="bind address; off loopback a token is required")
+    port: int = Field(ge=0, le=65535, description="TCP port; 0 picks a free one")
+    token: str = Field(description="bearer token; empty = generate one when bound off loopback")
+    command_rate_hz: float = Field(gt=0, le=1000, description="sustained state-changing calls per client")
+    command_burst: int = Field(ge=1, le=10000, description="calls a client may make back to back")
+    external_rate_hz: float = Field(gt=0, le=1000, description="external controller velocity commands per client")
+    external_burst: int = Field(ge=1, le=10000)
+    telemetry_hz: float = Field(ge=20, le=200, description="WebSocket telemetry push rate (issue 6: >= 20 Hz)")
+    mjpeg_fps: float = Field(ge=1, le=60, description="most frames a video client is sent per second")
+    send_timeout_s: float = Field(gt=0, le=60, description="a client that cannot take one message this long is dropped")
+    max_stream_clients: int = Field(ge=1, le=1000, description="concurrent video + telemetry connections")
 
     @field_validator("token")
     @classmethod

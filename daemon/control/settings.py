@@ -25,10 +25,10 @@ class GainSet(BaseModel):
     y: PidGains
     z: PidGains
     yaw: PidGains
-    max_horizontal: float = Field(0.6, gt=0, le=1, description="|roll|, |pitch| command saturation (fraction of euler_angle_max)")
-    max_vertical: float = Field(1.0, gt=0, le=1, description="|gaz| saturation (fraction of control_vz_max)")
-    max_yaw_rate: float = Field(1.0, gt=0, le=1, description="|yaw| saturation (fraction of control_yaw)")
-    integral_limit: float = Field(0.2, ge=0, description="largest |Ki·∫e| contribution per axis (anti-windup clamp)")
+    max_horizontal: float = Field(gt=0, le=1, description="|roll|, |pitch| command saturation (fraction of euler_angle_max)")
+    max_vertical: float = Field(gt=0, le=1, description="|gaz| saturation (fraction of control_vz_max)")
+    max_yaw_rate: float = Field(gt=0, le=1, description="|yaw| saturation (fraction of control_yaw)")
+    integral_limit: float = Field(ge=0, description="largest |Ki·∫e| contribution per axis (anti-windup clamp)")
 
 
 class ControlSettings(GainSet):
@@ -41,14 +41,14 @@ class ControlSettings(GainSet):
     so that set has a real integral term and the full tilt range.
     """
 
-    rate_hz: float = Field(30.0, gt=0, le=200, description="control loop / PCMD rate")
+    rate_hz: float = Field(gt=0, le=200, description="control loop / PCMD rate")
     autonomous: GainSet
-    setpoint_min: tuple[float, float, float] = Field((-5.0, -5.0, 0.2), description="m, lowest allowed set-point per axis (pad frame)")
-    setpoint_max: tuple[float, float, float] = Field((5.0, 5.0, 10.0), description="m, highest allowed set-point per axis")
-    max_external_velocity: float = Field(1.0, gt=0, description="m/s; external velocity commands beyond this are refused")
-    max_external_yaw_rate: float = Field(1.0, gt=0, description="rad/s; external yaw-rate commands beyond this are refused")
-    stick_speed: float = Field(0.5, gt=0, description="m/s the set-point moves at full stick in SETPOINT mode")
-    stick_yaw_rate: float = Field(0.8, gt=0, description="rad/s the set-point yaw turns at full stick")
+    setpoint_min: tuple[float, float, float] = Field(description="m, lowest allowed set-point per axis (pad frame)")
+    setpoint_max: tuple[float, float, float] = Field(description="m, highest allowed set-point per axis")
+    max_external_velocity: float = Field(gt=0, description="m/s; external velocity commands beyond this are refused")
+    max_external_yaw_rate: float = Field(gt=0, description="rad/s; external yaw-rate commands beyond this are refused")
+    stick_speed: float = Field(gt=0, description="m/s the set-point moves at full stick in SETPOINT mode")
+    stick_yaw_rate: float = Field(gt=0, description="rad/s the set-point yaw turns at full stick")
 
     @model_validator(mode="after")
     def _limits_ordered(self) -> "ControlSettings":
@@ -61,63 +61,63 @@ class PlannerSettings(BaseModel):
     """``[planner]``: the thesis' sequential landing planner (§4.6)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    waypoints: tuple[tuple[float, float, float], ...] = Field(((0.0, 0.0, 2.0), (0.0, 0.0, 0.3)), description="m, pad frame")
-    speed: float = Field(0.4, gt=0, description="m/s of the intermediate set-points")
-    rate_hz: float = Field(10.0, gt=0, description="intermediate set-point rate")
-    slowdown_radius: float = Field(1.0, gt=0, description="m; inside it the speed scales with the distance left")
-    reached_tolerance: float = Field(0.01, gt=0, description="m; the drone this close to the waypoint moves on to the next")
-    min_speed: float = Field(0.02, ge=0, description="m/s floor of the slow-down so the set-point does reach the waypoint")
+    waypoints: tuple[tuple[float, float, float], ...] = Field(description="m, pad frame")
+    speed: float = Field(gt=0, description="m/s of the intermediate set-points")
+    rate_hz: float = Field(gt=0, description="intermediate set-point rate")
+    slowdown_radius: float = Field(gt=0, description="m; inside it the speed scales with the distance left")
+    reached_tolerance: float = Field(gt=0, description="m; the drone this close to the waypoint moves on to the next")
+    min_speed: float = Field(ge=0, description="m/s floor of the slow-down so the set-point does reach the waypoint")
 
 
 class LandingSettings(BaseModel):
     """``[landing]``: the autonomous (PX4-style) landing state machine."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    approach_height: float = Field(2.0, gt=0, description="m above the pad for SEARCH → HORIZONTAL_APPROACH")
-    search_height: float = Field(5.0, gt=0, description="m; SEARCH climbs to this to widen the view")
-    approach_speed: float = Field(0.6, gt=0, description="m/s of the approach set-point toward above the pad")
-    search_spiral_speed: float = Field(0.3, gt=0, description="m/s along the search spiral")
-    search_spiral_pitch: float = Field(0.4, gt=0, description="m between spiral turns")
-    search_max_radius: float = Field(2.5, gt=0, description="m; the spiral restarts beyond this")
-    search_timeout_s: float = Field(60.0, gt=0, description="searching longer than this → FALLBACK")
-    acquire_fixes: int = Field(3, ge=1, description="consecutive fresh fixes that count as acquired")
-    acceptance_radius: float = Field(0.10, gt=0, description="m; DESCEND only while this well centred")
-    acceptance_radius_per_m: float = Field(0.05, ge=0, description="m of extra acceptance radius per metre of height")
-    hold_radius_factor: float = Field(2.0, ge=1, description="DESCEND pauses (holds height) beyond factor × acceptance radius")
-    descent_speed: float = Field(0.35, gt=0, description="m/s of the descending set-point")
-    centred_time_s: float = Field(1.0, ge=0, description="s centred before the descent starts")
-    final_height: float = Field(0.35, gt=0, description="m; below this the FINAL phase commits")
-    final_radius: float = Field(0.06, gt=0, description="m; FINAL commits only this well centred")
-    final_max_speed: float = Field(0.15, gt=0, description="m/s; FINAL commits only this still (horizontally)")
-    heave_rate_max: float = Field(0.08, ge=0, description="m/s; FINAL commits when the deck's heave rate is below this (or rising toward a crest)")
-    final_wait_max_s: float = Field(6.0, gt=0, description="s FINAL waits for a calm deck before committing anyway if all else is fine")
-    final_descent_speed: float = Field(0.3, gt=0, description="m/s of the committed descent flown on the PID")
-    final_descent_timeout_s: float = Field(3.0, gt=0, description="s; the committed descent sends land after this at the latest")
-    touchdown_height: float = Field(0.12, gt=0, description="m; the committed descent sends land below this height...")
-    touchdown_radius: float = Field(0.025, gt=0, description="m; ...once centred within this (else it holds there until the timeout)")
-    landed_confirm_s: float = Field(3.0, gt=0, description="s after the land command before LANDED is declared without navdata saying so")
-    lost_timeout_s: float = Field(1.0, gt=0, description="s without a fresh fix during approach/descent → GO_AROUND")
-    max_horizontal_std: float = Field(0.15, gt=0, description="m; estimate std beyond this → GO_AROUND")
-    cone_half_angle_deg: float = Field(35.0, gt=0, lt=90, description="the drone must stay inside this cone above the pad")
-    cone_min_radius: float = Field(0.5, gt=0, description="m; the cone's radius at the pad (so low hovering is not an abort)")
-    go_around_climb: float = Field(1.0, gt=0, description="m climbed on GO_AROUND")
-    max_go_arounds: int = Field(3, ge=0, description="after this many go-arounds → FALLBACK")
-    fallback_max_std: float = Field(0.5, gt=0, description="m; FALLBACK holds over the pad estimate while its std is below this, else searches about it")
-    fallback_timeout_s: float = Field(20.0, gt=0, description="s in FALLBACK before landing where the drone is (PX4's precision-landing fallback)")
-    battery_min_percent: float = Field(15.0, ge=0, le=100, description="below this during approach → ABORT (land now, here)")
+    approach_height: float = Field(gt=0, description="m above the pad for SEARCH → HORIZONTAL_APPROACH")
+    search_height: float = Field(gt=0, description="m; SEARCH climbs to this to widen the view")
+    approach_speed: float = Field(gt=0, description="m/s of the approach set-point toward above the pad")
+    search_spiral_speed: float = Field(gt=0, description="m/s along the search spiral")
+    search_spiral_pitch: float = Field(gt=0, description="m between spiral turns")
+    search_max_radius: float = Field(gt=0, description="m; the spiral restarts beyond this")
+    search_timeout_s: float = Field(gt=0, description="searching longer than this → FALLBACK")
+    acquire_fixes: int = Field(ge=1, description="consecutive fresh fixes that count as acquired")
+    acceptance_radius: float = Field(gt=0, description="m; DESCEND only while this well centred")
+    acceptance_radius_per_m: float = Field(ge=0, description="m of extra acceptance radius per metre of height")
+    hold_radius_factor: float = Field(ge=1, description="DESCEND pauses (holds height) beyond factor × acceptance radius")
+    descent_speed: float = Field(gt=0, description="m/s of the descending set-point")
+    centred_time_s: float = Field(ge=0, description="s centred before the descent starts")
+    final_height: float = Field(gt=0, description="m; below this the FINAL phase commits")
+    final_radius: float = Field(gt=0, description="m; FINAL commits only this well centred")
+    final_max_speed: float = Field(gt=0, description="m/s; FINAL commits only this still (horizontally)")
+    heave_rate_max: float = Field(ge=0, description="m/s; FINAL commits when the deck's heave rate is below this (or rising toward a crest)")
+    final_wait_max_s: float = Field(gt=0, description="s FINAL waits for a calm deck before committing anyway if all else is fine")
+    final_descent_speed: float = Field(gt=0, description="m/s of the committed descent flown on the PID")
+    final_descent_timeout_s: float = Field(gt=0, description="s; the committed descent sends land after this at the latest")
+    touchdown_height: float = Field(gt=0, description="m; the committed descent sends land below this height...")
+    touchdown_radius: float = Field(gt=0, description="m; ...once centred within this (else it holds there until the timeout)")
+    landed_confirm_s: float = Field(gt=0, description="s after the land command before LANDED is declared without navdata saying so")
+    lost_timeout_s: float = Field(gt=0, description="s without a fresh fix during approach/descent → GO_AROUND")
+    max_horizontal_std: float = Field(gt=0, description="m; estimate std beyond this → GO_AROUND")
+    cone_half_angle_deg: float = Field(gt=0, lt=90, description="the drone must stay inside this cone above the pad")
+    cone_min_radius: float = Field(gt=0, description="m; the cone's radius at the pad (so low hovering is not an abort)")
+    go_around_climb: float = Field(gt=0, description="m climbed on GO_AROUND")
+    max_go_arounds: int = Field(ge=0, description="after this many go-arounds → FALLBACK")
+    fallback_max_std: float = Field(gt=0, description="m; FALLBACK holds over the pad estimate while its std is below this, else searches about it")
+    fallback_timeout_s: float = Field(gt=0, description="s in FALLBACK before landing where the drone is (PX4's precision-landing fallback)")
+    battery_min_percent: float = Field(ge=0, le=100, description="below this during approach → ABORT (land now, here)")
 
 
 class SafetySettings(BaseModel):
     """``[safety]``: time-driven rules the flight core enforces whatever the mode."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    navdata_hover_s: float = Field(0.5, gt=0, description="no navdata this long → hover")
-    navdata_land_s: float = Field(3.0, gt=0, description="no navdata this long → land")
-    battery_land_percent: float = Field(10.0, ge=0, le=100, description="battery below this → land")
-    manual_vision_timeout_s: float = Field(1.0, gt=0, description="dead-man: pad lost this long in MANUAL → hover")
-    manual_stick_timeout_s: float = Field(0.5, gt=0, description="no stick update this long in MANUAL/SETPOINT → hover")
-    external_timeout_s: float = Field(0.5, gt=0, description="no external velocity command this long → hover")
-    external_gain: float = Field(0.6, gt=0, description="PCMD fraction per m/s of velocity error for external velocity commands")
+    navdata_hover_s: float = Field(gt=0, description="no navdata this long → hover")
+    navdata_land_s: float = Field(gt=0, description="no navdata this long → land")
+    battery_land_percent: float = Field(ge=0, le=100, description="battery below this → land")
+    manual_vision_timeout_s: float = Field(gt=0, description="dead-man: pad lost this long in MANUAL → hover")
+    manual_stick_timeout_s: float = Field(gt=0, description="no stick update this long in MANUAL/SETPOINT → hover")
+    external_timeout_s: float = Field(gt=0, description="no external velocity command this long → hover")
+    external_gain: float = Field(gt=0, description="PCMD fraction per m/s of velocity error for external velocity commands")
 
     @model_validator(mode="after")
     def _ordered(self) -> "SafetySettings":

@@ -5,9 +5,10 @@ profile) into the configuration a person also edits by hand. Re-serialising
 the parsed TOML would drop every comment, so this edits lines: the keys of
 the target table are replaced in place (a trailing comment kept), missing
 keys are added, and a missing table is appended after its siblings. The new
-text is validated by loading it as :class:`Settings` before the file is
-replaced (atomically), so a save can never leave a configuration that does
-not start.
+text is validated by loading it over the shipped defaults, as a user's file
+loads, before the file is replaced (atomically), so a save can never leave a
+configuration that does not start. A missing file is created holding only
+the saved table.
 """
 
 from __future__ import annotations
@@ -15,19 +16,18 @@ from __future__ import annotations
 import os
 import re
 import tempfile
-import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from daemon.errors import ConfigError
-from daemon.settings import Settings, parse_settings
+from daemon.settings import Settings, settings_from_text
 
 TomlValue = float | int | bool | str | Sequence["TomlValue"] | Mapping[str, "TomlValue"]
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 _HEADER = re.compile(r"^\s*\[\[?\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
 
 
-def _key(part: str) -> str:
+def format_key(part: str) -> str:
     return part if _BARE_KEY.match(part) else '"' + part.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
@@ -43,7 +43,7 @@ def format_value(value: TomlValue) -> str:
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, Mapping):
-        return "{ " + ", ".join(f"{_key(k)} = {format_value(v)}" for k, v in value.items()) + " }"
+        return "{ " + ", ".join(f"{format_key(k)} = {format_value(v)}" for k, v in value.items()) + " }"
     return "[" + ", ".join(format_value(v) for v in value) + "]"
 
 
@@ -95,8 +95,8 @@ def set_table(text: str, table: Sequence[str], values: Mapping[str, TomlValue], 
             end = len(lines)
             while end > 0 and not lines[end - 1].strip():
                 end -= 1
-        header = "[" + ".".join(_key(p) for p in target) + "]" + (f"  # {comment}" if comment else "")
-        block = ["", header] + [f"{_key(k)} = {format_value(v)}" for k, v in values.items()]
+        header = "[" + ".".join(format_key(p) for p in target) + "]" + (f"  # {comment}" if comment else "")
+        block = ["", header] + [f"{format_key(k)} = {format_value(v)}" for k, v in values.items()]
         lines[end:end] = block
         return "\n".join(lines) + "\n"
     end = next((i for i, _ in headers if i > start), len(lines))
@@ -113,9 +113,9 @@ def set_table(text: str, table: Sequence[str], values: Mapping[str, TomlValue], 
             rest = match.group(3)
             if '"' not in rest and "#" in rest:
                 tail = "  " + rest[rest.index("#"):]
-            lines[i] = f"{match.group(1)}{_key(key)} = {format_value(remaining.pop(key))}{tail}"
+            lines[i] = f"{match.group(1)}{format_key(key)} = {format_value(remaining.pop(key))}{tail}"
     if remaining:
-        lines[last_key_line + 1:last_key_line + 1] = [f"{_key(k)} = {format_value(v)}" for k, v in remaining.items()]
+        lines[last_key_line + 1:last_key_line + 1] = [f"{format_key(k)} = {format_value(v)}" for k, v in remaining.items()]
     if comment:  # the header's comment describes the table's origin: it is replaced, not appended
         header_text = _HEADER.match(lines[start])
         lines[start] = lines[start][: header_text.start(2)].rstrip() if header_text.group(2) else lines[start].rstrip()
@@ -124,18 +124,20 @@ def set_table(text: str, table: Sequence[str], values: Mapping[str, TomlValue], 
 
 
 def validate_text(text: str, source: str) -> Settings:
-    """Parse as the full configuration; raise ConfigError naming the key if it would not load."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError(f"{source}: the edit would not be valid TOML: {error}") from None
-    return parse_settings(data, source)
+    """Load as the user's file over the shipped defaults; raise ConfigError naming the key if it would not load."""
+    return settings_from_text(text, source)
+
+
+NEW_FILE_HEADER = (
+    "# helideck settings: only the keys set here differ from the shipped defaults\n"
+    "# (`helideck config defaults` prints those; `helideck config show` the effective values).\n"
+)
 
 
 def write_table(path: Path, table: Sequence[str], values: Mapping[str, TomlValue], comment: str = "") -> Settings:
-    """Edit ``path`` in place (validated, atomic); returns the settings as they will now load."""
+    """Edit ``path`` in place (validated, atomic; created if missing); returns the settings as they will now load."""
     try:
-        original = path.read_text(encoding="utf-8")
+        original = path.read_text(encoding="utf-8") if path.exists() else NEW_FILE_HEADER
     except OSError as error:
         raise ConfigError(f"cannot read configuration {path}: {error.strerror or error}") from None
     updated = set_table(original, table, values, comment)
@@ -145,7 +147,8 @@ def write_table(path: Path, table: Sequence[str], values: Mapping[str, TomlValue
         fd, temporary = tempfile.mkstemp(prefix=".config-", suffix=".toml", dir=directory)
         with os.fdopen(fd, "w", encoding="utf-8") as handle:
             handle.write(updated)
-        os.chmod(temporary, path.stat().st_mode & 0o777)  # keep the file's permissions
+        if path.exists():
+            os.chmod(temporary, path.stat().st_mode & 0o777)  # keep the file's permissions
         os.replace(temporary, path)
     except OSError as error:
         raise ConfigError(f"cannot write configuration {path}: {error.strerror or error}") from None

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from daemon.errors import HelideckError
+from estimation.errors import HelideckError
 
 
 class DriverError(HelideckError):

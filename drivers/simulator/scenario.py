@@ -15,7 +15,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from daemon.errors import HelideckError, format_validation_error
+from estimation.errors import HelideckError, format_validation_error
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 

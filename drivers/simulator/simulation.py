@@ -35,7 +35,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from daemon.errors import HelideckError
 from drivers.ardrone2 import at
 from drivers.ardrone2.navdata import CtrlState, DroneState as StateBits, FluState
 from drivers.simulator import packets
@@ -46,6 +45,7 @@ from drivers.simulator.sensors import Readings, Sensors
 from drivers.simulator.ship import DeckPose, ShipMotion, ShipMotionSpec
 from drivers.simulator.truth import GroundTruth
 from estimation.camera import CameraModel
+from estimation.errors import HelideckError
 from estimation.frames import euler_from_rotation, rot_z
 from estimation.geometry import PadGeometry
 

@@ -24,7 +24,7 @@ import json
 from collections.abc import AsyncIterator
 from dataclasses import asdict, dataclass, fields
 
-from daemon.errors import HelideckError
+from estimation.errors import HelideckError
 
 Vector = tuple[float, float, float]
 

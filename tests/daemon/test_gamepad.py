@@ -21,8 +21,10 @@ from daemon.gamepad import (
     apply_dead_zone,
 )
 from daemon.bench.virtual_pad import SDL, VirtualPad
+from tests.conftest import shipped_settings
 
 pytestmark = pytest.mark.skipif(SDL is None, reason="SDL without virtual joysticks")
+GAMEPAD = shipped_settings().gamepad
 
 
 class PadHarness:
@@ -67,7 +69,7 @@ def test_dead_zone_rescales_without_a_jump() -> None:
 
 
 async def test_sticks_follow_thesis_mapping() -> None:
-    settings = GamepadSettings(dead_zone=0.05)
+    settings = GAMEPAD.model_copy(update={"dead_zone": 0.05})
     async with PadHarness(settings) as pad_io:
         pad = VirtualPad()
         try:
@@ -111,7 +113,7 @@ async def test_sticks_follow_thesis_mapping() -> None:
     ],
 )
 async def test_buttons_map_to_actions(button_name: str, action: GamepadAction) -> None:
-    settings = GamepadSettings()
+    settings = GAMEPAD
     async with PadHarness(settings) as pad_io:
         pad = VirtualPad()
         try:
@@ -129,7 +131,7 @@ async def test_buttons_map_to_actions(button_name: str, action: GamepadAction) -
 
 async def test_unplug_mid_deflection_reports_loss_and_centres_sticks() -> None:
     """The dead-man rule needs both: the daemon hovers instead of obeying a stale stick."""
-    settings = GamepadSettings()
+    settings = GAMEPAD
     async with PadHarness(settings) as pad_io:
         pad = VirtualPad()
         await pad_io.wait_for(lambda e: isinstance(e, PadConnected))

@@ -17,12 +17,14 @@ from daemon.recorder import (
     NAVDATA_TOPIC,
     TRANSITION_TOPIC,
     FlightRecorder,
-    RecorderSettings,
     decode_jpeg_payload,
     read_recording,
     to_jsonable,
 )
 from estimation.fused import EstimateSource, FusedEstimate
+from tests.conftest import shipped_settings
+
+RECORDER = shipped_settings().recorder
 
 
 def test_to_jsonable_handles_numpy_dataclasses_and_non_finite() -> None:
@@ -37,7 +39,7 @@ async def test_recording_opens_with_channels_and_messages(tmp_path) -> None:
     image = np.zeros((360, 640, 3), np.uint8)
     cv2.circle(image, (320, 180), 40, (0, 255, 0), -1)
     jpeg = cv2.imencode(".jpg", image)[1].tobytes()
-    async with FlightRecorder(RecorderSettings(flush_s=0.01), path=path) as recorder:
+    async with FlightRecorder(RECORDER.model_copy(update={"flush_s": 0.01}), path=path) as recorder:
         for i in range(50):
             recorder.record(NAVDATA_TOPIC, 10.0 + i * 0.005, {"altitude_m": 1.0 + i, "velocity": np.array([0.1, 0.0, 0.0])})
         recorder.record_frame(10.1, jpeg)
@@ -64,13 +66,13 @@ async def test_recording_opens_with_channels_and_messages(tmp_path) -> None:
 
 
 async def test_frames_are_rate_limited(tmp_path) -> None:
-    async with FlightRecorder(RecorderSettings(frame_hz=10), path=tmp_path / "f.mcap") as recorder:
+    async with FlightRecorder(RECORDER.model_copy(update={"frame_hz": 10}), path=tmp_path / "f.mcap") as recorder:
         kept = [t for t in np.arange(0.0, 1.0, 1 / 30) if recorder.wants_frame(float(t))]
     assert 9 <= len(kept) <= 11
 
 
 async def test_full_buffer_drops_oldest_and_counts(tmp_path) -> None:
-    recorder = FlightRecorder(RecorderSettings(buffer_messages=100, flush_s=5.0), path=tmp_path / "f.mcap")
+    recorder = FlightRecorder(RECORDER.model_copy(update={"buffer_messages": 100, "flush_s": 5.0}), path=tmp_path / "f.mcap")
     await recorder.start()
     for i in range(150):
         recorder.record(NAVDATA_TOPIC, float(i), {"i": i})

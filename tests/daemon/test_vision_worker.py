@@ -8,10 +8,12 @@ import functools
 import numpy as np
 import pytest
 
-from daemon.vision_worker import FrameMeta, VisionOutput, VisionWorker, VisionWorkerSettings, WorkerDied, WorkerStarted
+from daemon.vision_worker import FrameMeta, VisionOutput, VisionWorker, WorkerDied, WorkerStarted
+from tests.conftest import shipped_settings
 from tests.daemon.pipelines import green_disc_frame, make_centroid, make_exit_on_red
 
-SETTINGS = VisionWorkerSettings(max_width=640, max_height=360, restart_delay_s=0.05)
+WORKER = shipped_settings().daemon.vision_worker
+SETTINGS = WORKER.model_copy(update={"max_width": 640, "max_height": 360, "restart_delay_s": 0.05})
 
 
 async def next_output(worker: VisionWorker, timeout: float = 10.0) -> VisionOutput:
@@ -123,7 +125,7 @@ async def test_real_pipeline_runs_in_the_worker_on_a_rendered_frame(settings) ->
     scene = Scene.build(settings.pad)
     truth = np.array([0.12, -0.08, 1.4])
     image = scene.render(camera, truth, body_to_pad(0.0, 0.0, 0.3))
-    async with VisionWorker(pipeline_factory(settings), VisionWorkerSettings(max_width=camera.width, max_height=camera.height)) as worker:
+    async with VisionWorker(pipeline_factory(settings), WORKER.model_copy(update={"max_width": camera.width, "max_height": camera.height})) as worker:
         worker.submit(image, FrameMeta(1, 5.0, 0.0, 0.0))
         out = await next_output(worker, timeout=60)
     assert out.error is None, out.error

@@ -19,14 +19,13 @@ import pytest
 from daemon.cli import main
 from daemon.settings import load_settings
 from estimation.calibration import BoardSpec, ViewCollector, calibrate, find_board
-from estimation.camera import CameraModel
 from estimation.undistort import undistort_points
-from tests.conftest import REPO
+from tests.conftest import REPO, changed, shipped_settings
 from tests.field.boards import calibration_poses, render_board, true_corners
 
 # A wide, barrel-distorted lens like the AR.Drone's bottom camera, deliberately off the sim values.
-TRUE_CAMERA = CameraModel(width=640, height=360, fx=381.0, fy=377.5, cx=315.0, cy=184.0,
-                          distortion=(-0.27, 0.085, 0.0011, -0.0008, -0.011), offset=(0.0, 0.0, 0.0))
+TRUE_CAMERA = changed(shipped_settings().camera("sim"), fx=381.0, fy=377.5, cx=315.0, cy=184.0,
+                      distortion=(-0.27, 0.085, 0.0011, -0.0008, -0.011), offset=(0.0, 0.0, 0.0))
 BOARD = BoardSpec.parse("9x6", 25.0)
 
 

@@ -7,9 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from estimation.ekf import EkfSettings, PadEkf
+from estimation.ekf import PadEkf
 from estimation.fused import EstimateSource, VisionFix
+from tests.conftest import shipped_settings
 from tests.flight.helpers import circle_flight, navdata_from, vision_from
+
+EKF = shipped_settings().ekf
 
 NAV_DT = 1 / 50
 VISION_EVERY = 3  # ~16.7 Hz vision
@@ -44,7 +47,7 @@ def rms(pairs, axis):
 
 
 def test_converges_and_tracks_a_moving_drone():
-    pairs = fly(PadEkf(EkfSettings()), 12.0)
+    pairs = fly(PadEkf(EKF), 12.0)
     assert rms(pairs, 0) < 0.02 and rms(pairs, 1) < 0.02 and rms(pairs, 2) < 0.02
     yaw_err = [abs(math.remainder(est.yaw - tr.yaw, 2 * math.pi)) for tr, est in pairs]
     assert max(yaw_err) < 0.05
@@ -52,8 +55,8 @@ def test_converges_and_tracks_a_moving_drone():
 
 
 def test_latency_compensation_beats_stamping_at_arrival():
-    compensated = fly(PadEkf(EkfSettings()), 12.0, seed=3)
-    naive = fly(PadEkf(EkfSettings()), 12.0, seed=3, stamp_at_arrival=True)
+    compensated = fly(PadEkf(EKF), 12.0, seed=3)
+    naive = fly(PadEkf(EKF), 12.0, seed=3, stamp_at_arrival=True)
     # The drone moves at ~0.8 m/s: 100 ms of unmodelled latency is ~8 cm of lag.
     err_c = math.hypot(rms(compensated, 0), rms(compensated, 1))
     err_n = math.hypot(rms(naive, 0), rms(naive, 1))
@@ -61,7 +64,7 @@ def test_latency_compensation_beats_stamping_at_arrival():
 
 
 def test_tracks_deck_heave_separately_from_drone_height():
-    pairs = fly(PadEkf(EkfSettings(heave_period_s=7.0)), 20.0, seed=5, heave_amp=0.2)
+    pairs = fly(PadEkf(EKF.model_copy(update={"heave_period_s": 7.0})), 20.0, seed=5, heave_amp=0.2)
     late = pairs[len(pairs) // 2 :]
     heave_err = [est.deck_heave - tr.heave for tr, est in late]
     rate_err = [est.deck_heave_rate - tr.heave_rate for tr, est in late]
@@ -70,7 +73,7 @@ def test_tracks_deck_heave_separately_from_drone_height():
 
 
 def test_falls_back_to_dead_reckoning_with_growing_covariance():
-    pairs = fly(PadEkf(EkfSettings()), 10.0, seed=7, vision_until=6.0)
+    pairs = fly(PadEkf(EKF), 10.0, seed=7, vision_until=6.0)
     before = [est for tr, est in pairs if tr.t < 6.0]
     after = [(tr, est) for tr, est in pairs if tr.t > 7.0]
     assert before[-1].source is EstimateSource.VISION
@@ -83,7 +86,7 @@ def test_falls_back_to_dead_reckoning_with_growing_covariance():
 
 
 def test_outlier_fix_is_gated_and_consistent_disagreement_reinitialises():
-    ekf = PadEkf(EkfSettings())
+    ekf = PadEkf(EKF)
     fly(ekf, 4.0, seed=9)
     t = 4.0
     z = ekf.estimate(t).position[2]  # same height: only the horizontal position disagrees
@@ -102,7 +105,7 @@ def test_outlier_fix_is_gated_and_consistent_disagreement_reinitialises():
 
 
 def test_fix_contradicting_the_ultrasound_or_unsure_is_dropped():
-    ekf = PadEkf(EkfSettings())
+    ekf = PadEkf(EKF)
     fly(ekf, 4.0, seed=4)
     t = 3.99
     est = ekf.estimate(t)
@@ -115,7 +118,7 @@ def test_fix_contradicting_the_ultrasound_or_unsure_is_dropped():
 
 
 def test_fix_older_than_history_is_dropped_not_misapplied():
-    ekf = PadEkf(EkfSettings(history_s=0.3))
+    ekf = PadEkf(EKF.model_copy(update={"history_s": 0.3}))
     fly(ekf, 4.0, seed=11)
     old = VisionFix(1.0, np.zeros(3), 0.0, np.diag([1e-4] * 4))
     assert ekf.on_vision(old) is False
@@ -123,7 +126,7 @@ def test_fix_older_than_history_is_dropped_not_misapplied():
 
 
 def test_estimate_does_not_mutate_the_filter():
-    ekf = PadEkf(EkfSettings())
+    ekf = PadEkf(EKF)
     fly(ekf, 4.0, seed=2)
     a = ekf.estimate(4.5)
     ekf.estimate(9.0)
@@ -132,7 +135,7 @@ def test_estimate_does_not_mutate_the_filter():
 
 
 def test_a_single_flipped_first_fix_does_not_seed_the_filter():
-    ekf = PadEkf(EkfSettings())
+    ekf = PadEkf(EKF)
     cov = np.diag([0.04**2] * 3 + [0.01**2])
     flipped = VisionFix(0.0, np.array([1.1, -1.8, 3.5]), 2.6, cov)  # the 180°-ambiguous solution
     assert ekf.on_vision(flipped) is False and not ekf.initialised

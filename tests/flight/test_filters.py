@@ -7,9 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from estimation.dead_reckoning import DeadReckoning, DeadReckoningSettings
+from estimation.dead_reckoning import DeadReckoning
 from estimation.filters import MedianMeanFilter
 from estimation.fused import InertialSample
+from tests.conftest import shipped_settings
+
+BASELINE = shipped_settings().filter
 
 
 def test_median_then_mean_matches_eq_4_15():
@@ -46,7 +49,7 @@ def _sample(t, yaw, v, alt=1.0):
 
 
 def test_calibration_removes_bias_and_deadband_zeroes_jitter():
-    dr = DeadReckoning(DeadReckoningSettings(calibration_s=1.0, velocity_deadband=0.02))
+    dr = DeadReckoning(BASELINE.dead_reckoning.model_copy(update={"calibration_s": 1.0, "velocity_deadband": 0.02}))
     rng = np.random.default_rng(1)
     t = 0.0
     while not dr.add_calibration_sample(_sample(t, 0.0, [0.05 + rng.normal(0, 0.005), -0.03, 0.01])):
@@ -60,7 +63,7 @@ def test_calibration_removes_bias_and_deadband_zeroes_jitter():
 
 
 def test_body_velocity_rotated_into_pad_frame_and_yaw_change_tracked():
-    dr = DeadReckoning(DeadReckoningSettings(calibration_s=0.0, velocity_deadband=0.0))
+    dr = DeadReckoning(BASELINE.dead_reckoning.model_copy(update={"calibration_s": 0.0, "velocity_deadband": 0.0}))
     # IMU heading reference is arbitrary (3.0 rad); the fix says the body yaw in L is +90°.
     dr.update(_sample(0.0, 3.0, [0, 0, 0]))
     dr.fix(0.0, np.zeros(3), math.pi / 2)
@@ -79,18 +82,18 @@ def test_body_velocity_rotated_into_pad_frame_and_yaw_change_tracked():
 
 
 def test_gap_longer_than_max_step_is_not_integrated():
-    dr = DeadReckoning(DeadReckoningSettings(calibration_s=0.0, velocity_deadband=0.0, max_step_s=0.5))
+    dr = DeadReckoning(BASELINE.dead_reckoning.model_copy(update={"calibration_s": 0.0, "velocity_deadband": 0.0, "max_step_s": 0.5}))
     dr.fix(0.0, np.zeros(3), 0.0)
     state = dr.update(_sample(2.0, 0.0, [1.0, 0, 0]))
     assert state.position[0] == 0.0
 
 
 def test_baseline_chain_tracks_then_dead_reckons_with_growing_uncertainty():
-    from estimation.baseline import BaselineEstimator, BaselineSettings
+    from estimation.baseline import BaselineEstimator
     from estimation.fused import EstimateSource
     from tests.flight.helpers import circle_flight, navdata_from, vision_from
 
-    est = BaselineEstimator(BaselineSettings(dead_reckoning=DeadReckoningSettings(calibration_s=0.0)))
+    est = BaselineEstimator(BASELINE.model_copy(update={"dead_reckoning": BASELINE.dead_reckoning.model_copy(update={"calibration_s": 0.0})}))
     rng = np.random.default_rng(0)
     errors, stds = [], []
     for i in range(500):  # 10 s at 50 Hz; vision at ~17 Hz for the first 6 s

@@ -16,11 +16,11 @@ import httpx
 import numpy as np
 import pytest
 
+from tests.conftest import changed, shipped_settings
 from tests.web.double import DaemonDouble
 from daemon.bench.web_clients import count_mjpeg_frames, stalled_mjpeg_client, stalled_websocket_client, tick_lateness
 from web.app import create_app
 from web.server import serve
-from web.settings import WebSettings
 
 
 class CameraSizedDouble(DaemonDouble):
@@ -52,7 +52,7 @@ async def _wait_until_serving(port: int) -> None:
 
 
 async def test_stalled_clients_do_not_delay_the_loop():
-    settings = WebSettings(send_timeout_s=1.0, mjpeg_fps=20)
+    settings = changed(shipped_settings().web, send_timeout_s=1.0, mjpeg_fps=20)
     app = create_app(CameraSizedDouble(), settings, token=None)
     ctx = app.state.console
     listening = asyncio.get_running_loop().create_future()

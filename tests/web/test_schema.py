@@ -12,18 +12,18 @@ import pytest
 import schemathesis
 from hypothesis import HealthCheck, settings
 
+from tests.conftest import changed, shipped_settings
 from tests.web.double import DaemonDouble
 from web.app import create_app
-from web.settings import WebSettings
 
 TOKEN = "schema-token-0123456789abcdef"
 GENEROUS = {"command_rate_hz": 1000.0, "command_burst": 10000, "external_rate_hz": 1000.0, "external_burst": 10000}
 STREAMS = "/api/video.mjpeg"  # endless by design; covered by the stream tests
 
 loopback_daemon = DaemonDouble()
-loopback_app = create_app(loopback_daemon, WebSettings(**GENEROUS), token=None)
+loopback_app = create_app(loopback_daemon, changed(shipped_settings().web, **GENEROUS), token=None)
 remote_daemon = DaemonDouble()
-remote_app = create_app(remote_daemon, WebSettings(host="0.0.0.0", **GENEROUS), token=TOKEN)
+remote_app = create_app(remote_daemon, changed(shipped_settings().web, host="0.0.0.0", **GENEROUS), token=TOKEN)
 
 
 def _schema(app, headers=None):

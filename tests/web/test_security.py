@@ -16,13 +16,15 @@ import websockets
 
 from daemon.errors import ConfigError
 from daemon.interface import Mode
+from tests.conftest import changed, shipped_settings
 from tests.web.double import DaemonDouble
 from web.app import create_app
 from web.security import TokenBucket, check_bind, resolve_token
 from web.server import serve
-from web.settings import WebSettings, is_loopback_host
+from web.settings import is_loopback_host
 
 TOKEN = "test-token-0123456789abcdef"
+WEB = shipped_settings().web
 
 
 def _client(app, host: str = "127.0.0.1:8000") -> httpx.AsyncClient:
@@ -40,23 +42,23 @@ def test_loopback_detection(host, loopback):
 
 
 def test_token_is_generated_only_off_loopback():
-    assert resolve_token(WebSettings()) is None
-    generated = resolve_token(WebSettings(host="0.0.0.0"))
+    assert resolve_token(WEB) is None
+    generated = resolve_token(changed(WEB, host="0.0.0.0"))
     assert generated and len(generated) >= 24
-    assert resolve_token(WebSettings(host="0.0.0.0")) != generated  # fresh per start
-    assert resolve_token(WebSettings(token=TOKEN)) == TOKEN
+    assert resolve_token(changed(WEB, host="0.0.0.0")) != generated  # fresh per start
+    assert resolve_token(changed(WEB, token=TOKEN)) == TOKEN
 
 
 def test_refuses_to_serve_off_loopback_without_token(daemon):
     with pytest.raises(ConfigError, match="web.host"):
-        check_bind(WebSettings(host="0.0.0.0"), None)
+        check_bind(changed(WEB, host="0.0.0.0"), None)
     with pytest.raises(ConfigError, match="token"):
-        create_app(daemon, WebSettings(host="10.0.0.2"), token=None)
+        create_app(daemon, changed(WEB, host="10.0.0.2"), token=None)
 
 
 def test_short_configured_token_is_a_config_error():
     with pytest.raises(ValueError, match="16 characters"):
-        WebSettings(token="short")
+        changed(WEB, token="short")
 
 
 def test_token_bucket_allows_burst_then_rate():
@@ -69,7 +71,7 @@ def test_token_bucket_allows_burst_then_rate():
 
 
 async def test_off_loopback_every_api_call_needs_the_token(daemon):
-    app = create_app(daemon, WebSettings(host="0.0.0.0"), token=TOKEN)
+    app = create_app(daemon, changed(WEB, host="0.0.0.0"), token=TOKEN)
     async with _client(app, "192.168.1.20:8000") as client:
         for method, path in [("GET", "/api/state"), ("POST", "/api/takeoff"), ("POST", "/api/emergency"), ("PUT", "/api/mode")]:
             response = await client.request(method, path, json={"mode": "SETPOINT"} if path == "/api/mode" else None)
@@ -89,7 +91,7 @@ async def test_off_loopback_every_api_call_needs_the_token(daemon):
 
 
 async def test_cross_origin_commands_are_refused(daemon):
-    app = create_app(daemon, WebSettings(), token=None)
+    app = create_app(daemon, WEB, token=None)
     async with _client(app) as client:
         evil = await client.post("/api/takeoff", headers={"Origin": "http://evil.example"})
         assert evil.status_code == 403 and "origin" in evil.json()["detail"]
@@ -104,14 +106,14 @@ async def test_cross_origin_commands_are_refused(daemon):
 
 
 async def test_dns_rebinding_is_refused_on_loopback(daemon):
-    app = create_app(daemon, WebSettings(), token=None)
+    app = create_app(daemon, WEB, token=None)
     async with _client(app, "attacker.example:8000") as client:
         response = await client.get("/api/state")
         assert response.status_code == 421 and response.json()["error"] == "wrong host"
 
 
 async def test_rate_limit_spares_emergency(daemon):
-    app = create_app(daemon, WebSettings(command_rate_hz=0.5, command_burst=2), token=None)
+    app = create_app(daemon, changed(WEB, command_rate_hz=0.5, command_burst=2), token=None)
     async with _client(app) as client:
         codes = [(await client.put("/api/mode", json={"mode": "SETPOINT"})).status_code for _ in range(4)]
         assert codes[:2] == [200, 200] and codes[2:] == [429, 429]
@@ -124,7 +126,7 @@ async def test_rate_limit_spares_emergency(daemon):
 
 
 async def test_bad_requests_are_json_422_and_change_nothing(daemon):
-    app = create_app(daemon, WebSettings(), token=None)
+    app = create_app(daemon, WEB, token=None)
     async with _client(app) as client:
         before = daemon.state_key
         cases = [
@@ -154,7 +156,7 @@ async def test_bad_requests_are_json_422_and_change_nothing(daemon):
 
 
 async def test_refused_commands_and_unknown_paths_are_json(daemon):
-    app = create_app(daemon, WebSettings(), token=None)
+    app = create_app(daemon, WEB, token=None)
     async with _client(app) as client:
         refused = await client.post("/api/land")
         assert refused.status_code == 409 and refused.json() == {"error": "command rejected", "detail": "not flying"}
@@ -166,7 +168,7 @@ async def test_refused_commands_and_unknown_paths_are_json(daemon):
 
 
 async def test_console_page_is_not_frameable(daemon):
-    app = create_app(daemon, WebSettings(), token=None)
+    app = create_app(daemon, WEB, token=None)
     async with _client(app) as client:
         page = await client.get("/")
         assert page.status_code == 200 and "EMERGENCY" in page.text
@@ -179,7 +181,7 @@ async def test_daemon_fault_is_a_json_500_and_the_app_keeps_serving(daemon):
         raise ZeroDivisionError("bug in the daemon")
 
     daemon.takeoff = broken
-    app = create_app(daemon, WebSettings(), token=None)
+    app = create_app(daemon, WEB, token=None)
     async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app, raise_app_exceptions=False), base_url="http://127.0.0.1:8000") as client:
         response = await client.post("/api/takeoff")
         assert response.status_code == 500 and response.json()["error"] == "internal error"
@@ -207,7 +209,7 @@ async def served():
 
 async def test_websockets_need_the_token_and_same_origin(served):
     # The bind setting says "off loopback" (so the token is enforced) while the test itself listens on loopback.
-    daemon, port, _ = await served(WebSettings(host="0.0.0.0"), TOKEN)
+    daemon, port, _ = await served(changed(WEB, host="0.0.0.0"), TOKEN)
     url = f"ws://127.0.0.1:{port}/api/telemetry"
     with pytest.raises(websockets.exceptions.InvalidStatus) as refused:
         await websockets.connect(url)
@@ -222,7 +224,7 @@ async def test_websockets_need_the_token_and_same_origin(served):
 
 
 async def test_telemetry_pushes_at_least_20_hz(served):
-    _, port, _ = await served(WebSettings(telemetry_hz=25), None)
+    _, port, _ = await served(changed(WEB, telemetry_hz=25), None)
     async with websockets.connect(f"ws://127.0.0.1:{port}/api/telemetry", open_timeout=2) as ws:
         await ws.recv()
         loop = asyncio.get_running_loop()
@@ -236,7 +238,7 @@ async def test_telemetry_pushes_at_least_20_hz(served):
 
 
 async def test_external_controller_socket(served):
-    daemon, port, _ = await served(WebSettings(), None)
+    daemon, port, _ = await served(WEB, None)
     async with websockets.connect(f"ws://127.0.0.1:{port}/api/external", open_timeout=2) as ws:
         view = json.loads(await asyncio.wait_for(ws.recv(), 2))
         assert set(view) >= {"t", "mode", "fused", "navdata"}
@@ -254,7 +256,7 @@ async def test_external_controller_socket(served):
 
 
 async def test_viewers_beyond_the_limit_are_refused_not_queued(served):
-    _, port, app = await served(WebSettings(max_stream_clients=1), None)
+    _, port, app = await served(changed(WEB, max_stream_clients=1), None)
     async with websockets.connect(f"ws://127.0.0.1:{port}/api/telemetry", open_timeout=2) as first:
         await asyncio.wait_for(first.recv(), 2)
         async with websockets.connect(f"ws://127.0.0.1:{port}/api/telemetry", open_timeout=2) as second:

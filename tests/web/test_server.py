@@ -9,10 +9,10 @@ import httpx
 import pytest
 
 from daemon.errors import ConfigError
+from tests.conftest import shipped_settings
 from tests.web.double import DaemonDouble
 from web.app import create_app
 from web.server import bind_socket, serve
-from web.settings import WebSettings
 
 
 def test_port_in_use_is_a_clear_config_error():
@@ -25,7 +25,7 @@ def test_port_in_use_is_a_clear_config_error():
 
 
 async def test_responses_are_not_held_back_by_nagle():
-    app = create_app(DaemonDouble(), WebSettings(), token=None)
+    app = create_app(DaemonDouble(), shipped_settings().web, token=None)
     listening = asyncio.get_running_loop().create_future()
     server = asyncio.create_task(serve(app, "127.0.0.1", 0, on_listening=listening.set_result))
     port = await listening
@@ -46,7 +46,7 @@ async def test_responses_are_not_held_back_by_nagle():
 
 
 async def test_cancelling_serve_ends_live_streams_and_frees_the_port():
-    app = create_app(DaemonDouble(), WebSettings(), token=None)
+    app = create_app(DaemonDouble(), shipped_settings().web, token=None)
     listening = asyncio.get_running_loop().create_future()
     server = asyncio.create_task(serve(app, "127.0.0.1", 0, on_listening=listening.set_result))
     port = await listening
