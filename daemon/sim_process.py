@@ -17,6 +17,7 @@ import sys
 from collections import deque
 
 from daemon.errors import HelideckError
+from daemon.settings import command_line_overrides
 from drivers.ardrone2.settings import DriverPorts
 
 
@@ -31,6 +32,8 @@ class SimulatorProcess:
         self._args = [sys.executable, "-m", "daemon.cli"]
         if config_path:
             self._args += ["--config", str(config_path)]
+        for assignment in command_line_overrides():  # the child sees this process's --set layer (the environment it inherits)
+            self._args += ["--set", assignment]
         self._args += ["sim", "--ports", "0,0,0,0,0"]
         if scenario:
             self._args += ["--scenario", str(scenario)]

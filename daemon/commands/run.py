@@ -9,10 +9,8 @@ import gc
 import signal
 from pathlib import Path
 
-from pydantic import ValidationError
-
-from daemon.errors import CommandError, ConfigError
-from daemon.settings import default_config_path, format_validation_error, load_settings
+from daemon.errors import CommandError
+from daemon.settings import command_line_overrides, default_config_path, load_settings
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,22 +29,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    settings = load_settings(args.config)
+    # --host/--port are the command-line layer's web.host/web.port: the same checks, the same error naming the key.
+    console = [f"web.{name}={value}" for name, value in (("host", args.host), ("port", args.port)) if value is not None]
+    settings = load_settings(args.config, overrides=[*command_line_overrides(), *console])
     if args.drone and (args.scenario or args.seed is not None):
         raise CommandError("--scenario and --seed apply to the simulator, not to --drone")
     simulated = not args.drone and (args.sim or settings.daemon.target == "sim")
     if not simulated and (args.scenario or args.seed is not None):
         raise CommandError("--scenario and --seed need the simulator ([daemon] target = \"drone\"; pass --sim)")
-    web = settings.web
-    if args.host is not None or args.port is not None:
-        data = web.model_dump()
-        data.update({k: v for k, v in (("host", args.host), ("port", args.port)) if v is not None})
-        try:
-            web = type(web).model_validate(data)
-        except ValidationError as error:
-            raise ConfigError(format_validation_error(error, "command line")) from None
     try:
-        return asyncio.run(_main(args, settings, web, simulated))
+        return asyncio.run(_main(args, settings, settings.web, simulated))
     except KeyboardInterrupt:
         return 130
 

@@ -25,7 +25,7 @@ def helideck(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
 def test_bad_arguments_are_one_line_errors() -> None:
     for args, message in [
         (("run", "--drone", "192.168.1.1", "--scenario", "wind"), "--scenario and --seed apply to the simulator"),
-        (("run", "--port", "70000"), "key 'port'"),
+        (("run", "--port", "70000"), "command line: key 'web.port'"),
         (("replay", "/nonexistent/flight.mcap"), "does not exist"),
     ]:
         result = helideck(*args)
