@@ -38,10 +38,11 @@ class StartSpec(_Section):
 
 
 class ShipSpec(_Section):
-    """Ship motion: steady surge plus sinusoidal heave, roll and pitch about the waterline below the pad."""
+    """Ship motion: steady surge (straight or turning at a constant rate) plus sinusoidal heave, roll and pitch about the waterline below the pad."""
 
     surge_speed: float = Field(0.0, ge=-15, le=15, description="m/s along the ship's heading")
-    heading_deg: float = Field(0.0, ge=-360, le=360, description="bow direction in the world frame")
+    heading_deg: float = Field(0.0, ge=-360, le=360, description="bow direction in the world frame at t = 0")
+    turn_rate_deg_s: float = Field(0.0, ge=-10, le=10, description="constant rate of turn (deg/s), positive to port; the ship sails a circle")
     freeboard: float = Field(3.0, gt=0.2, le=30, description="deck height above the calm sea (m)")
     heave_amplitude: float = Field(0.0, ge=0, le=5)
     heave_period_s: float = Field(8.0, gt=0.5)

@@ -1,9 +1,10 @@
 """Ship motion: where the pad frame L is in the sea-fixed world frame W at any time.
 
 W is FLU-like and fixed to the calm sea: ``z = 0`` at the mean water level,
-x and y horizontal (the scenario's ship heading is measured from x). The ship surges steadily along its heading and heaves,
-rolls and pitches sinusoidally about a point on the waterline below the pad,
-so rolling also sways the pad sideways as on a real hull. Motion is a pure
+x and y horizontal (the scenario's ship heading is measured from x). The ship surges steadily along its heading,
+which may turn at a constant rate (a circle), and heaves, rolls and pitches
+sinusoidally about a point on the waterline below the pad, so rolling also
+sways the pad sideways as on a real hull. Motion is a pure
 function of time: no state, nothing random, identical on every run.
 """
 
@@ -64,7 +65,8 @@ class ShipMotionSpec:
     """SI parameters of :class:`ShipMotion` (the scenario's ``[ship]`` converted)."""
 
     surge_speed: float = 0.0
-    heading: float = 0.0
+    heading: float = 0.0  # at t = 0
+    turn_rate: float = 0.0  # rad/s, positive turns to port (counter-clockwise seen from above)
     freeboard: float = 3.0
     heave_amplitude: float = 0.0
     heave_period_s: float = 8.0
@@ -90,14 +92,24 @@ class ShipMotion:
         heave_rate = s.heave_amplitude * w_heave * math.cos(a_heave)
         roll_rate = s.roll_amplitude * w_roll * math.cos(a_roll)
         pitch_rate = s.pitch_amplitude * w_pitch * math.cos(a_pitch)
-        r_z, r_y = rot_z(s.heading), rot_y(pitch)
-        rotation = rotation_rpy(roll, pitch, s.heading)
-        surge = np.array([math.cos(s.heading), math.sin(s.heading), 0.0]) * s.surge_speed
+        heading = s.heading + s.turn_rate * t
+        r_z, r_y = rot_z(heading), rot_y(pitch)
+        rotation = rotation_rpy(roll, pitch, heading)
+        surge = np.array([math.cos(heading), math.sin(heading), 0.0]) * s.surge_speed
         lever = rotation @ np.array([0.0, 0.0, s.freeboard])  # waterline centre → pad
-        position = surge * t + np.array([0.0, 0.0, heave]) + lever
-        # R = Rz(ψ)·Ry(θ)·Rx(φ) with ψ fixed: ω = Rz(ψ)·(θ̇·e_y + Ry(θ)·φ̇·e_x).
+        position = self._track(heading, t) + np.array([0.0, 0.0, heave]) + lever
+        # R = Rz(ψ)·Ry(θ)·Rx(φ): ω = ψ̇·e_z + Rz(ψ)·(θ̇·e_y + Ry(θ)·φ̇·e_x).
         angular_velocity = r_z @ (np.array([0.0, pitch_rate, 0.0]) + r_y @ np.array([roll_rate, 0.0, 0.0]))
+        angular_velocity[2] += s.turn_rate
         w = angular_velocity
         swing = np.array([w[1] * lever[2] - w[2] * lever[1], w[2] * lever[0] - w[0] * lever[2], w[0] * lever[1] - w[1] * lever[0]])
         velocity = surge + np.array([0.0, 0.0, heave_rate]) + swing
-        return DeckPose(t, rotation, position, velocity, angular_velocity, roll, pitch, s.heading)
+        return DeckPose(t, rotation, position, velocity, angular_velocity, roll, pitch, heading)
+
+    def _track(self, heading: float, t: float) -> np.ndarray:
+        """Where the waterline point has sailed by ``t``: a straight line, or an arc of radius v / turn rate."""
+        s = self.spec
+        if abs(s.turn_rate) < 1e-9:
+            return np.array([math.cos(s.heading), math.sin(s.heading), 0.0]) * (s.surge_speed * t)
+        radius = s.surge_speed / s.turn_rate
+        return radius * np.array([math.sin(heading) - math.sin(s.heading), math.cos(s.heading) - math.cos(heading), 0.0])

@@ -132,6 +132,26 @@ class _Link:
     config: dict[str, str] = field(default_factory=dict)
 
 
+def ship_motion(scenario: Scenario) -> ShipMotion:
+    """The scenario's ``[ship]`` in SI: where the deck is at any time (pure, so others can ask before a run)."""
+    ship = scenario.ship
+    return ShipMotion(
+        ShipMotionSpec(
+            surge_speed=ship.surge_speed,
+            heading=math.radians(ship.heading_deg),
+            turn_rate=math.radians(ship.turn_rate_deg_s),
+            freeboard=ship.freeboard,
+            heave_amplitude=ship.heave_amplitude,
+            heave_period_s=ship.heave_period_s,
+            roll_amplitude=math.radians(ship.roll_amplitude_deg),
+            roll_period_s=ship.roll_period_s,
+            pitch_amplitude=math.radians(ship.pitch_amplitude_deg),
+            pitch_period_s=ship.pitch_period_s,
+            phases=tuple(math.radians(p) for p in ship.phase_deg),
+        )
+    )
+
+
 class Simulation:
     """One simulated flight. Deterministic for a given settings, scenario, seed and command sequence."""
 
@@ -145,20 +165,7 @@ class Simulation:
         self.ticks = 0
         self.stats = CommandStats()
         sc = self.scenario
-        self.ship = ShipMotion(
-            ShipMotionSpec(
-                surge_speed=sc.ship.surge_speed,
-                heading=math.radians(sc.ship.heading_deg),
-                freeboard=sc.ship.freeboard,
-                heave_amplitude=sc.ship.heave_amplitude,
-                heave_period_s=sc.ship.heave_period_s,
-                roll_amplitude=math.radians(sc.ship.roll_amplitude_deg),
-                roll_period_s=sc.ship.roll_period_s,
-                pitch_amplitude=math.radians(sc.ship.pitch_amplitude_deg),
-                pitch_period_s=sc.ship.pitch_period_s,
-                phases=tuple(math.radians(p) for p in sc.ship.phase_deg),
-            )
-        )
+        self.ship = ship_motion(sc)
         deck_centre = (-sc.deck.pad_offset[0], -sc.deck.pad_offset[1])
         self.flight = FlightModel(self.sim.flight, DeckArea(deck_centre, sc.deck.length / 2, sc.deck.width / 2))
         self.deck_spec = DeckSpec(length=sc.deck.length, width=sc.deck.width, pad_offset=sc.deck.pad_offset, freeboard=sc.ship.freeboard)

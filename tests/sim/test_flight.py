@@ -163,13 +163,26 @@ def test_landed_drone_rides_the_moving_deck_and_ultrasound_sees_deck_or_sea(sett
 def test_ship_motion_velocities_are_the_derivatives_of_its_pose():
     from drivers.simulator.ship import ShipMotion, ShipMotionSpec
 
-    ship = ShipMotion(ShipMotionSpec(surge_speed=2.0, heading=0.7, freeboard=4.0, heave_amplitude=0.5, roll_amplitude=0.1, pitch_amplitude=0.05))
-    for t in (0.0, 1.3, 7.9):
-        pose, before, after = ship.pose(t), ship.pose(t - 1e-5), ship.pose(t + 1e-5)
-        assert pose.velocity == pytest.approx((after.position - before.position) / 2e-5, abs=1e-6)
-        omega_hat = (after.rotation - before.rotation) / 2e-5 @ pose.rotation.T
-        assert pose.angular_velocity == pytest.approx([omega_hat[2, 1], omega_hat[0, 2], omega_hat[1, 0]], abs=1e-6)
-        assert pose.rotation.T @ pose.rotation == pytest.approx(np.eye(3))
+    for turn_rate in (0.0, 0.05, -0.03):  # straight, turning to port, to starboard
+        ship = ShipMotion(ShipMotionSpec(surge_speed=2.0, heading=0.7, turn_rate=turn_rate, freeboard=4.0, heave_amplitude=0.5, roll_amplitude=0.1, pitch_amplitude=0.05))
+        for t in (0.0, 1.3, 7.9):
+            pose, before, after = ship.pose(t), ship.pose(t - 1e-5), ship.pose(t + 1e-5)
+            assert pose.velocity == pytest.approx((after.position - before.position) / 2e-5, abs=1e-6)
+            omega_hat = (after.rotation - before.rotation) / 2e-5 @ pose.rotation.T
+            assert pose.angular_velocity == pytest.approx([omega_hat[2, 1], omega_hat[0, 2], omega_hat[1, 0]], abs=1e-6)
+            assert pose.rotation.T @ pose.rotation == pytest.approx(np.eye(3))
+            assert pose.yaw == pytest.approx(0.7 + turn_rate * t)
+
+
+def test_a_turning_ship_sails_a_circle_of_radius_speed_over_turn_rate():
+    from drivers.simulator.ship import ShipMotion, ShipMotionSpec
+
+    ship = ShipMotion(ShipMotionSpec(surge_speed=3.0, heading=0.0, turn_rate=np.radians(3.0)))
+    radius = 3.0 / np.radians(3.0)  # 57.3 m
+    half_turn = ship.pose(60.0)  # 180° at 3°/s: abeam, one diameter to port, heading reversed
+    assert half_turn.position[:2] == pytest.approx([0.0, 2 * radius], abs=1e-6)
+    assert half_turn.velocity[:2] == pytest.approx([-3.0, 0.0], abs=1e-6)
+    assert ship.pose(120.0).position[:2] == pytest.approx([0.0, 0.0], abs=1e-6)
 
 
 def test_low_battery_sets_its_bit_then_lands_and_refuses_take_off(settings):
