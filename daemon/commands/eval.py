@@ -18,6 +18,7 @@ EVALUATIONS: dict[str, str] = {
     "step": "step",
     "rotate": "rotate",
     "landing": "landing",
+    "envelope": "envelope",
 }
 
 

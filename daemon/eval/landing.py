@@ -58,6 +58,9 @@ class RunResult:
     vision_fixes: int = 0
     wall_s: float = 0.0
     max_offset_m: float = 0.0  # largest horizontal distance of the body from the pad centre after the landing started (truth, scoring only)
+    start_offset_m: float = 0.0  # horizontal distance of the body from the pad centre when the landing started (truth)
+    end_surface: str = "deck"  # what was below the body when the run ended: "deck" or "sea"
+    battery_percent: float = 100.0  # at the end of the run
 
 
 class _Video:
@@ -106,12 +109,18 @@ def _commands(encoder: AtEncoder, actions: Actions, state: dict) -> list[bytes]:
     return out
 
 
+def landing_scenario(scenario: Scenario, seed: int) -> Scenario:
+    """``eval landing``'s run ``seed``: the scenario with its wind turned to a direction drawn from the seed."""
+    towards = float(np.random.default_rng([seed, 77]).uniform(-180.0, 180.0))
+    return scenario.model_copy(update={"wind": scenario.wind.model_copy(update={"towards_deg": towards})})
+
+
 def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "autonomous", estimator: str = "ekf", pipeline_name: str | None = None, max_time_s: float = 90.0, start_after_s: float = 1.0, vision_delay_s: float = 0.02) -> RunResult:
-    """One seeded landing; ``vision_delay_s`` is the worker's processing time added after reception."""
+    """One seeded landing of ``scenario`` as it stands, ending at touchdown or after ``max_time_s`` simulated
+    seconds; ``vision_delay_s`` is the worker's processing time added after reception. The one run core of
+    ``eval landing`` and ``eval envelope``."""
     wall = time.perf_counter()
-    rng = np.random.default_rng([seed, 77])
-    towards = float(rng.uniform(-180.0, 180.0))
-    scenario = scenario.model_copy(update={"wind": scenario.wind.model_copy(update={"towards_deg": towards})})
+    towards = scenario.wind.towards_deg
     sim = Simulation(settings, scenario, seed=seed)
     camera = sim.camera
     pipeline = build_pipeline(pipeline_name or settings.vision.pipeline, settings.vision, settings.pad, camera)
@@ -119,7 +128,10 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
     at = AtEncoder()
     core = FlightCore(settings, estimator=estimator)  # type: ignore[arg-type]
     link = {"takeoff": True}  # the scenario starts flying: as if the take-off REF had been held
-    setup = [at.config("general:navdata_demo", "TRUE"), at.config("video:video_channel", "1"), at.ctrl(5, 0)]
+    setup = [at.config("general:navdata_demo", "TRUE"), at.config("video:video_channel", "1")]
+    if settings.driver.drone_config.apply:  # as the driver does after its handshake: PCMD ±1 then means what the core assumes
+        setup += [at.config(key, value) for key, value in settings.driver.drone_config.at_values().items()]
+    setup.append(at.ctrl(5, 0))
     for datagram in batch(setup):
         sim.apply(parse_at_datagram(datagram))
     period = 1.0 / settings.control.rate_hz
@@ -130,7 +142,7 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
     frames = fixes = 0
     land_estimate_error: float | None = None
     result: RunResult | None = None
-    max_offset = 0.0
+    max_offset = start_offset = 0.0
     try:
         while sim.time_s < max_time_s:
             due = sim.tick()
@@ -159,6 +171,7 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
                 if started_at is None and t >= start_after_s:
                     core.start_landing(planner, t)  # type: ignore[arg-type]
                     started_at = t
+                    start_offset = float(math.hypot(*sim.truth.body_position_l[:2]))
                 actions = core.tick(t)
                 if actions.land and land_estimate_error is None:
                     fused = core.control_estimate(t)
@@ -193,6 +206,9 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
         result = RunResult(seed, towards, False, False, None, None, None, land_estimate_error, core.phase, [tr.as_dict() for tr in core.transitions if tr.kind in ("planner", "safety")])
     result.vision_frames, result.vision_fixes = frames, fixes
     result.max_offset_m = max_offset
+    result.start_offset_m = start_offset
+    result.end_surface = sim.flight.surface_below(sim.state.position, sim.deck).kind
+    result.battery_percent = float(sim.state.battery_percent)
     result.wall_s = time.perf_counter() - wall
     return result
 
@@ -238,7 +254,7 @@ def run(args: argparse.Namespace) -> dict:
         raise CommandError("--jobs must be at least 1")
     settings = load_settings(args.config)
     scenario = load_scenario(args.scenario)
-    jobs = [(settings, scenario, args.seed + i, args.planner, args.estimator, args.pipeline, args.max_time) for i in range(args.runs)]
+    jobs = [(settings, landing_scenario(scenario, args.seed + i), args.seed + i, args.planner, args.estimator, args.pipeline, args.max_time) for i in range(args.runs)]
     if args.jobs == 1:
         runs = [run_once(*job) for job in jobs]
     else:

@@ -14,7 +14,7 @@ import pytest
 
 from daemon.control.guidance import GuidanceKind
 from daemon.control.landing import AutonomousLanding, LandingInputs, Phase
-from daemon.eval.landing import SCENARIO, run_once
+from daemon.eval.landing import SCENARIO, landing_scenario, run_once
 from drivers.simulator.scenario import load_scenario
 from tests.flight.test_landing import Fake, run
 
@@ -74,7 +74,7 @@ def test_fallback_without_any_estimate_hovers_then_lands(settings):
 @pytest.mark.timeout(180)
 def test_starved_vision_landing_stays_over_the_ship_and_ends_landed(settings):
     quick = settings.model_copy(update={"landing": settings.landing.model_copy(update={"search_timeout_s": 10.0, "fallback_timeout_s": 8.0})})
-    result = run_once(quick, load_scenario(SCENARIO), seed=1, vision_delay_s=0.75, max_time_s=40.0)
+    result = run_once(quick, landing_scenario(load_scenario(SCENARIO), 1), seed=1, vision_delay_s=0.75, max_time_s=40.0)
     phases = [tr["to"] for tr in result.transitions if tr["kind"] == "planner"]
     assert result.vision_frames < 60  # starved: ~1.3 frames/s processed
     assert result.landed and result.surface == "deck", (phases, result.max_offset_m)
