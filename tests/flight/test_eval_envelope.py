@@ -1,0 +1,99 @@
+"""`helideck eval envelope`: the same seeds give the same runs in local processes, on a Dask cluster and replayed alone.
+
+The cheapest cell (a low start over a calm sea lands in ~10 s simulated)
+with two runs keeps this to a few landings; the full study is a command.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+
+import pytest
+
+from daemon.cli import main
+
+CELL = "low-calm"
+
+
+def _study(capsys, *arguments: str) -> dict:
+    assert main(["eval", "envelope", "--cells", CELL, "--json", *arguments]) == 0
+    captured = capsys.readouterr()
+    return {"result": json.loads(captured.out), "stderr": captured.err}
+
+
+def _runs(result: dict) -> list[dict]:
+    """Everything a run reports but its wall time, which is the machine's, not the run's."""
+    return [{k: v for k, v in run.items() if k != "wall_s"} for cell in result["cells"] for run in cell["run_results"]]
+
+
+@pytest.mark.timeout(600)
+def test_local_processes_a_dask_cluster_and_a_replay_give_the_same_runs(capsys, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    plots = tmp_path / "plots"
+    local = _study(capsys, "--runs-per-cell", "2", "--seed", "5", "--jobs", "2", "--plots", str(plots))
+    result = local["result"]
+    assert f"{CELL}: " in local["stderr"] and "2 runs on 2 local processes" in local["stderr"]  # per-cell progress on stderr
+    cell = result["cells"][0]
+    assert cell["name"] == CELL and cell["runs"] == 2 and not cell["outside_envelope"]
+    assert [r["seed"] for r in cell["run_results"]] == [5, 6]
+    assert cell["run_results"][0]["parameters"] != cell["run_results"][1]["parameters"]  # each seed draws its own run
+    for key in ("on_pad", "on_pad_percent", "median_error_m", "p95_error_m", "max_error_m", "left_ship", "failures"):
+        assert key in cell
+    assert set(result["summary"]) >= {"on_pad_percent", "median_error_m", "left_ship", "hovered_until_battery_empty"}
+    assert all(r["landed"] for r in cell["run_results"])
+    assert (plots / "envelope-heatmap.png").stat().st_size > 10_000
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, scheduler_port=0) as cluster:
+        remote = _study(capsys, "--runs-per-cell", "2", "--seed", "5", "--scheduler", cluster.scheduler_address)
+    assert "on the Dask cluster at tcp://" in remote["stderr"]
+    assert _runs(remote["result"]) == _runs(result)
+
+    replay = _study(capsys, "--seed", "6")  # --cells NAME --seed S alone: that one run
+    assert _runs(replay["result"]) == _runs(result)[1:]
+
+
+@pytest.mark.timeout(120)
+def test_a_run_that_never_lands_ends_as_a_failure_with_its_last_transitions(capsys):
+    result = _study(capsys, "--seed", "5", "--max-time", "3")["result"]
+    cell = result["cells"][0]
+    assert cell["runs"] == 1 and cell["on_pad"] == 0 and cell["on_pad_percent"] == 0.0
+    (failure,) = cell["failures"]
+    assert failure["seed"] == 5 and failure["outcome"].startswith("never landed")
+    assert failure["last_transitions"] and failure["replay"] == f"helideck eval envelope --cells {CELL} --seed 5"
+    assert result["summary"]["hovered_until_battery_empty"] == 1 and cell["never_landed"] == 1
+
+
+def test_outside_cells_are_listed_with_their_reason_and_not_run_unless_asked(capsys):
+    assert main(["eval", "envelope", "--cells", "thesis-strong-*,thesis-rough-storm", "--runs-per-cell", "1", "--json", "--max-time", "0.5"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    names = {c["name"]: c for c in result["cells"]}
+    storm = names["thesis-rough-storm"]  # named exactly: run (here for half a simulated second), reported apart
+    strong = names["thesis-strong-wind"]  # matched by a pattern only: listed, not run
+    assert storm["outside_envelope"] and storm["runs"] == 1 and "top airspeed" in storm["outside_reasons"][0]
+    assert strong["outside_envelope"] and strong["runs"] == 0 and strong["outside_reasons"]
+    assert result["summary"]["runs"] == 0 and result["outside_summary"]["runs"] == 1
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["--runs-per-cell", "0"], "--runs-per-cell must be at least 1"),
+        (["--cells", "no-such-cell"], "--cells: 'no-such-cell' matches no cell"),
+        (["--jobs", "0"], "--jobs must be at least 1"),
+    ],
+)
+def test_bad_arguments_are_one_line_errors(capsys, arguments, message):
+    assert main(["eval", "envelope", *arguments]) == 2
+    assert capsys.readouterr().err.strip().startswith(f"helideck: error: {message}")
+
+
+def test_an_unreachable_scheduler_is_one_line_error(capsys):
+    dask = pytest.importorskip("dask")
+    with socket.socket() as probe:  # a free port with nobody listening on it
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        assert main(["eval", "envelope", "--cells", CELL, "--scheduler", f"tcp://127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"helideck: error: cannot reach the Dask scheduler at tcp://127.0.0.1:{port}")
