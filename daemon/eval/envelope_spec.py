@@ -119,6 +119,8 @@ class LightValue(_Strict):
     exposure_period_s: Range
     ambient: Range
     glare: Range
+    blue_gain: Range = Field(description="the light's colour: blue channel gain (warm light < 1)")
+    red_gain: Range = Field(description="red channel gain")
     noise_sigma: Range
 
 
@@ -288,6 +290,7 @@ def draw_run(envelope: Envelope, cell: Cell, seed: int, settings: Settings) -> R
             "exposure_period_s": _uniform(rng, light.exposure_period_s),
             "ambient": _uniform(rng, light.ambient),
             "glare": _uniform(rng, light.glare),
+            "tint_bgr": [_uniform(rng, light.blue_gain), 1.0, _uniform(rng, light.red_gain)],
         },
         "camera": {"noise_sigma": _uniform(rng, light.noise_sigma)},
     }

@@ -234,6 +234,7 @@ class Lighting:
     ambient: float = 0.55  # fraction of light that is diffuse sky (not lowered by a low sun)
     glare: float = 0.0  # peak DN added by the sun's specular reflection on the sea
     glare_radius_px: float = 60.0
+    tint_bgr: tuple[float, float, float] = (1.0, 1.0, 1.0)  # the light's colour as per-channel gains: dusk is warm (less blue)
 
     @property
     def brightness(self) -> float:
@@ -496,7 +497,9 @@ class Scene:
     ) -> np.ndarray:
         """Exposure, glare, motion blur and sensor noise on a rendered image (``r_lc`` places the sun's glint)."""
         gain = lighting.brightness
-        if abs(gain - 1.0) > 1e-6:
+        if lighting.tint_bgr != (1.0, 1.0, 1.0):
+            image = cv2.transform(image, np.diag(np.asarray(lighting.tint_bgr, dtype=np.float64) * gain))  # saturates to uint8
+        elif abs(gain - 1.0) > 1e-6:
             image = cv2.convertScaleAbs(image, alpha=gain)
         if lighting.glare > 0:
             self._add_glare(image, camera, r_lc, lighting)

@@ -79,6 +79,13 @@ class LightingSpec(_Section):
     exposure_period_s: float = Field(6.0, gt=0.1)
     ambient: float = Field(0.55, ge=0, le=1)
     glare: float = Field(0.0, ge=0, le=255, description="peak DN of the sun's reflection")
+    tint_bgr: tuple[float, float, float] = Field((1.0, 1.0, 1.0), description="colour of the light as B, G, R gains in (0, 2]: warm dusk light has less blue")
+
+    @model_validator(mode="after")
+    def _tint(self) -> "LightingSpec":
+        if not all(0.0 < gain <= 2.0 for gain in self.tint_bgr):
+            raise ValueError("tint_bgr gains must lie in (0, 2]")
+        return self
 
 
 class CameraSpec(_Section):

@@ -484,6 +484,7 @@ class Simulation:
             exposure=exposure,
             ambient=light.ambient,
             glare=light.glare,
+            tint_bgr=light.tint_bgr,
         )
         r_wb = self.state.rotation
         r_lb = self.deck.rotation.T @ r_wb

@@ -161,6 +161,9 @@ def test_effects_change_the_image_reproducibly(scene, settings):
     assert 0.5 < np.abs(noisy_a.astype(int) - plain.astype(int)).mean() < 4
     dim = scene.render(camera, body, np.eye(3), lighting=Lighting(sun_elevation_rad=math.radians(10), exposure=0.8))
     assert dim.mean() < 0.75 * plain.mean()
+    warm = scene.render(camera, body, np.eye(3), lighting=Lighting(tint_bgr=(0.7, 0.95, 1.1)))
+    assert warm[..., 0].mean() == pytest.approx(0.7 * plain[..., 0].mean(), rel=0.02)
+    assert warm[..., 2].mean() > plain[..., 2].mean()
     glare = scene.render(camera, body, np.eye(3), lighting=Lighting(sun_elevation_rad=math.radians(80), glare=120.0))
     assert glare.astype(int).sum() > plain.astype(int).sum()
     blurred = scene.render(camera, body, np.eye(3), effects=CameraEffects(noise_sigma=0.0, blur_px=(12.0, 0.0)))
