@@ -1,5 +1,8 @@
 """Named errors that reach the user as one line, never as a traceback."""
 
+import tomllib
+from pathlib import Path
+
 from pydantic import ValidationError
 
 
@@ -13,6 +16,18 @@ class ConfigError(HelideckError):
 
 class CommandError(HelideckError):
     """A command was given bad input (a file that does not exist, a malformed argument)."""
+
+
+def read_toml(path: Path, error: type[HelideckError], what: str, hint: str = "") -> dict:
+    """A TOML file's tables, or ``error`` in one line: ``cannot read <what> PATH: why<hint>`` / ``PATH: not valid TOML: ...``."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as problem:
+        raise error(f"cannot read {what} {path}: {problem.strerror or problem}{hint}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as problem:
+        raise error(f"{path}: not valid TOML: {problem}") from None
 
 
 def format_validation_error(error: ValidationError, source: str) -> str:

@@ -13,7 +13,6 @@ with the computed reason.
 from __future__ import annotations
 
 import math
-import tomllib
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +22,7 @@ import cv2
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from daemon.errors import HelideckError, format_validation_error
+from daemon.errors import HelideckError, format_validation_error, read_toml
 from daemon.settings import Settings
 from drivers.simulator.physics import GRAVITY
 from drivers.simulator.render import camera_pose
@@ -175,14 +174,7 @@ class Envelope(_Strict):
 def load_envelope(path: str | Path = ENVELOPE) -> Envelope:
     """Load and validate an envelope file; every failure is a one-line :class:`EnvelopeError`."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise EnvelopeError(f"cannot read envelope {path}: {error.strerror or error}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise EnvelopeError(f"{path}: not valid TOML: {error}") from None
+    data = read_toml(path, EnvelopeError, "envelope")
     try:
         return Envelope.model_validate(data)
     except ValidationError as error:

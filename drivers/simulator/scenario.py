@@ -9,13 +9,12 @@ traceback and never a silently ignored typo. Angles are in degrees here
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from daemon.errors import HelideckError, format_validation_error
+from daemon.errors import HelideckError, format_validation_error, read_toml
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
@@ -163,13 +162,5 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load and validate a scenario; every failure is a one-line :class:`ScenarioError`."""
     path = scenario_path(name_or_path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        known = ", ".join(bundled_scenarios())
-        raise ScenarioError(f"cannot read scenario {path}: {error.strerror or error} (bundled: {known})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"{path}: not valid TOML: {error}") from None
+    data = read_toml(path, ScenarioError, "scenario", f" (bundled: {', '.join(bundled_scenarios())})")
     return parse_scenario(data, str(path))
