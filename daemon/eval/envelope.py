@@ -109,7 +109,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="first seed: run i of a cell uses seed + i (default 1); --cells NAME --seed S replays that run")
     parser.add_argument("--outside", action="store_true", help="also run the cells outside the envelope (reported apart)")
     parser.add_argument("--max-time", type=float, default=None, metavar="S", help="simulated seconds before a run counts as never landed (default: the envelope's [run] max_time_s)")
-    parser.add_argument("--jobs", type=int, default=1, metavar="N", help="local processes (each run is deterministic either way)")
+    parser.add_argument("--jobs", type=int, default=1, metavar="N", help="local processes (each run is deterministic either way; unused with --scheduler)")
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None, help="run on a Dask cluster, e.g. tcp://HOST:8786 (needs the [cluster] extra)")
 
 
@@ -262,10 +262,10 @@ def markdown(result: dict) -> str:
     ]
     for c in result["cells"]:
         axes = " | ".join(c[a] for a in AXES)
-        if not c["runs"]:
-            lines.append(f"| {c['name']} | {axes} | — | | | | | | | | | |" if c["outside_envelope"] else f"| {c['name']} | {axes} | 0 | | | | | | | | | |")
-            continue
         name = f"{c['name']} (outside)" if c["outside_envelope"] else c["name"]
+        if not c["runs"]:
+            lines.append(f"| {name} | {axes} | not run |" + " |" * 9)
+            continue
         tim = "—" if c["median_time_s"] is None else f"{c['median_time_s']:.0f}"
         lines.append(
             f"| {name} | {axes} | {c['runs']} | {c['on_pad']} | {c['on_pad_percent']:.0f} | {_cm(c['median_error_m'])} | {_cm(c['p95_error_m'])} | "
