@@ -11,6 +11,7 @@ finish in; ``on_done`` hears of each as it finishes (progress).
 from __future__ import annotations
 
 import multiprocessing
+import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from typing import Any
@@ -64,6 +65,7 @@ def _on_cluster(function: Callable[[Any], Any], jobs: Sequence[Any], address: st
         raise ClusterError(f"cannot reach the Dask scheduler at {address}: {error}") from None
     with client:
         if not client.scheduler_info().get("workers"):
+            print(f"waiting for a worker to join {address} (dask worker {address})", file=sys.stderr, flush=True)
             client.wait_for_workers(1)  # a study waits for its first worker rather than failing
         try:
             return _collect(client.get_executor(pure=False), function, jobs, notify)
