@@ -5,9 +5,9 @@ The base class and the validation-error formatter live in
 re-exported here for the daemon's own code.
 """
 
-from estimation.errors import HelideckError, format_validation_error
+from estimation.errors import HelideckError, format_validation_error, read_toml
 
-__all__ = ["CommandError", "ConfigError", "HelideckError", "format_validation_error"]
+__all__ = ["CommandError", "ConfigError", "HelideckError", "format_validation_error", "read_toml"]
 
 
 class ConfigError(HelideckError):

@@ -8,7 +8,9 @@ error the command line prints as one line without importing ``daemon``.
 
 from __future__ import annotations
 
+import tomllib
 from collections.abc import Callable
+from pathlib import Path
 
 from pydantic import ValidationError
 
@@ -32,3 +34,15 @@ def format_validation_error(error: ValidationError, source: str | Callable[[Loca
         origin = source(location) if callable(source) else source
         problems.append(f"{origin}: key {key!r}: {item['msg']}")
     return "; ".join(problems)
+
+
+def read_toml(path: Path, error: type[HelideckError], what: str, hint: str = "") -> dict:
+    """A TOML file's tables, or ``error`` in one line: ``cannot read <what> PATH: why<hint>`` / ``PATH: not valid TOML: ...``."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as problem:
+        raise error(f"cannot read {what} {path}: {problem.strerror or problem}{hint}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as problem:
+        raise error(f"{path}: not valid TOML: {problem}") from None
