@@ -97,7 +97,7 @@ def _conditions() -> dict[str, Callable[[np.random.Generator, float], Conditions
         "dusk_dark": lambda rng, r: Conditions(
             Lighting(**_base(rng, exposure=float(rng.uniform(0.2, 0.3)), gamma=float(rng.uniform(1.3, 1.7)))), effects(rng, (2.5, 5.0)), (), jpeg(rng)),
         "colour_cast": lambda rng, r: Conditions(
-            Lighting(**_base(rng, colour_gain_bgr=tuple(float(g) for g in rng.uniform(0.7, 1.35, 3)))), effects(rng), (), jpeg(rng)),
+            Lighting(**_base(rng, tint_bgr=tuple(float(g) for g in rng.uniform(0.7, 1.35, 3)))), effects(rng), (), jpeg(rng)),
         "motion_blur": lambda rng, r: Conditions(Lighting(**_base(rng)), effects(rng, blur=float(rng.uniform(3.0, 9.0))), (), jpeg(rng)),
         "rope_and_foot": lambda rng, r: Conditions(
             Lighting(**_base(rng)), effects(rng), (Occluder(_rope(rng, r), (40, 120, 170)), Occluder(_foot(rng, r), (25, 25, 30))) if rng.random() < 0.5 else (Occluder(_rope(rng, r), (200, 200, 190)),), jpeg(rng)),

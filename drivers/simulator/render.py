@@ -234,8 +234,8 @@ class Lighting:
     ambient: float = 0.55  # fraction of light that is diffuse sky (not lowered by a low sun)
     glare: float = 0.0  # peak DN added by the sun's specular reflection on the sea
     glare_radius_px: float = 60.0
+    tint_bgr: tuple[float, float, float] = (1.0, 1.0, 1.0)  # the light's colour as per-channel gains: dusk is warm (less blue)
     gamma: float = 1.0  # the camera's tone curve: < 1 washes out (over-exposure), > 1 crushes the darks (dusk)
-    colour_gain_bgr: tuple[float, float, float] = (1.0, 1.0, 1.0)  # white balance off: a colour cast
     shadows_l: tuple[tuple[tuple[float, float], ...], ...] = ()  # polygons on the deck (pad frame L) the sun does not reach
 
     @property
@@ -523,8 +523,10 @@ class Scene:
     ) -> np.ndarray:
         """Exposure, glare, motion blur and sensor noise on a rendered image (``r_lc`` places the sun's glint)."""
         gain = lighting.brightness
-        if lighting.gamma != 1.0 or lighting.colour_gain_bgr != (1.0, 1.0, 1.0):
-            image = cv2.LUT(image, _tone_curve(gain, lighting.colour_gain_bgr, lighting.gamma))
+        if lighting.gamma != 1.0:
+            image = cv2.LUT(image, _tone_curve(gain, lighting.tint_bgr, lighting.gamma))
+        elif lighting.tint_bgr != (1.0, 1.0, 1.0):
+            image = cv2.transform(image, np.diag(np.asarray(lighting.tint_bgr, dtype=np.float64) * gain))  # saturates to uint8
         elif abs(gain - 1.0) > 1e-6:
             image = cv2.convertScaleAbs(image, alpha=gain)
         if lighting.glare > 0:
@@ -619,10 +621,10 @@ def _resample_deck(deck_tex: np.ndarray, deck: DeckSpec, x_bow: float, y_port: f
     return cv2.remap(deck_tex, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
 
 
-def _tone_curve(gain: float, colour_gain_bgr: tuple[float, float, float], gamma: float) -> np.ndarray:
-    """Per-channel 8-bit look-up table: exposure and white-balance gain, clipped like a sensor, then the tone curve."""
+def _tone_curve(gain: float, tint_bgr: tuple[float, float, float], gamma: float) -> np.ndarray:
+    """Per-channel 8-bit look-up table: exposure and the light's colour gains, clipped like a sensor, then the tone curve."""
     levels = np.arange(256, dtype=np.float64) / 255.0
-    table = np.stack([255.0 * np.clip(levels * gain * g, 0.0, 1.0) ** gamma for g in colour_gain_bgr], axis=1)
+    table = np.stack([255.0 * np.clip(levels * gain * g, 0.0, 1.0) ** gamma for g in tint_bgr], axis=1)
     return np.clip(np.rint(table), 0, 255).astype(np.uint8).reshape(256, 1, 3)
 
 

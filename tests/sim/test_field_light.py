@@ -38,16 +38,16 @@ def test_tone_curve_and_colour_cast(scene, settings):
     assert washed.mean() > plain.mean() + 40 and (washed >= 254).mean() > (plain >= 254).mean()
     dark = _view(scene, camera, exposure=0.3, gamma=1.5)
     assert dark.mean() < 0.3 * plain.mean()
-    cast = _view(scene, camera, colour_gain_bgr=(1.3, 1.0, 0.7))
+    cast = _view(scene, camera, tint_bgr=(1.3, 1.0, 0.7))
     assert cast[..., 0].mean() > plain[..., 0].mean() * 1.1 and cast[..., 2].mean() < plain[..., 2].mean() * 0.9
 
 
 def test_scenario_keys_for_field_light_are_validated():
     base = {"name": "field"}
-    ok = parse_scenario({**base, "lighting": {"gamma": 1.4, "colour_gain_bgr": [1.2, 1.0, 0.8], "shadows": [[[0, 0], [1, 0], [1, 1]]]}, "camera": {"blur_px": [9.0, 0.0]}})
+    ok = parse_scenario({**base, "lighting": {"gamma": 1.4, "tint_bgr": [1.2, 1.0, 0.8], "shadows": [[[0, 0], [1, 0], [1, 1]]]}, "camera": {"blur_px": [9.0, 0.0]}})
     assert ok.lighting.shadows[0][1] == (1.0, 0.0) and ok.camera.blur_px == (9.0, 0.0)
-    with pytest.raises(ScenarioError, match="colour_gain_bgr"):
-        parse_scenario({**base, "lighting": {"colour_gain_bgr": [1.0, 0.0, 1.0]}})
+    with pytest.raises(ScenarioError, match="tint_bgr"):
+        parse_scenario({**base, "lighting": {"tint_bgr": [1.0, 0.0, 1.0]}})
     with pytest.raises(ScenarioError, match="shadows"):
         parse_scenario({**base, "lighting": {"shadows": [[[0, 0], [1, 0]]]}})
     with pytest.raises(ScenarioError, match="gamma"):
