@@ -208,9 +208,9 @@ def test_calibrated_profile_lets_the_estimator_see_through_the_lens(board_images
                      "--profile", "sim", "--json", *paths]) == 0
         lines = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
         # Height and horizontal range to the pad centre: what the lens model decides, whether or not
-        # the pipeline also resolves the yaw in a corner of the image.
-        errors[label] = [math.hypot(l["z"] - p[2], math.hypot(l["x"], l["y"]) - math.hypot(p[0], p[1])) if l["detected"] else math.inf
-                         for l, (p, _) in zip(lines, poses)]
+        # the pipeline also resolves the yaw in a corner of the image (the relative position needs none).
+        errors[label] = [math.hypot(l["z"] - p[2], math.hypot(l["relative_position_body"]["x"], l["relative_position_body"]["y"]) - math.hypot(p[0], p[1]))
+                         if l["detected"] else math.inf for l, (p, _) in zip(lines, poses)]
     with capsys.disabled():
         print(f"\nestimate through the lens: height/range error with the calibrated profile "
               f"{[round(1000 * e, 1) for e in errors['calibrated']]} mm, uncalibrated {[round(1000 * e, 1) for e in errors['uncalibrated']]} mm")

@@ -6,12 +6,14 @@ import math
 
 import numpy as np
 
-from estimation.ekf import EkfSettings, PadEkf
+from estimation.ekf import PadEkf
 from estimation.fused import AmbiguousFix, RelativeFix, VisionFix
+from tests.conftest import shipped_settings
 from tests.flight.helpers import Truth, circle_flight, navdata_from, vision_from
 
 NAV_DT = 1 / 50
 VISION_EVERY = 3
+EKF = shipped_settings().ekf
 
 
 def relative_from(truth: Truth, rng: np.random.Generator, std: float = 0.02) -> RelativeFix:
@@ -58,19 +60,19 @@ def horizontal_errors(pairs) -> np.ndarray:
 def test_relative_fixes_hold_the_position_with_the_filters_yaw():
     # Full fixes for 2 s, then only the disc (no yaw) for 10 s while the drone circles and turns over a ship
     # that moves at 0.15 m/s under it (what the optical flow cannot tell).
-    ekf = PadEkf(EkfSettings())
+    ekf = PadEkf(EKF)
     pairs = fly(ekf, 12.0, relative_from, full_until=2.0, bias=(0.15, 0.0))
     errors = horizontal_errors(pairs)
     assert float(np.percentile(errors, 90)) < 0.05
     # They bound the stated uncertainty (only the yaw's slow random walk, turned by the distance from the pad's
     # centre, still grows); without them it grows as dead reckoning's does.
-    blind = fly(PadEkf(EkfSettings()), 12.0, lambda truth, rng: None, full_until=2.0, bias=(0.15, 0.0))
+    blind = fly(PadEkf(EKF), 12.0, lambda truth, rng: None, full_until=2.0, bias=(0.15, 0.0))
     assert blind[-1][1].horizontal_std > 2 * pairs[-1][1].horizontal_std
     assert ekf.stats.vision_applied > 150
 
 
 def test_relative_fixes_do_not_start_the_filter():
-    ekf = PadEkf(EkfSettings())
+    ekf = PadEkf(EKF)
     rng = np.random.default_rng(1)
     for i in range(30):
         truth = circle_flight(i * 0.06)
@@ -80,7 +82,7 @@ def test_relative_fixes_do_not_start_the_filter():
 
 
 def test_ambiguous_fixes_take_the_half_turn_the_filters_yaw_supports():
-    ekf = PadEkf(EkfSettings())
+    ekf = PadEkf(EKF)
     pairs = fly(ekf, 12.0, ambiguous_from, full_until=2.0, seed=2)
     errors = horizontal_errors(pairs)
     yaw_errors = [abs(math.remainder(est.yaw - tr.yaw, 2 * math.pi)) for tr, est in pairs]
@@ -88,7 +90,7 @@ def test_ambiguous_fixes_take_the_half_turn_the_filters_yaw_supports():
 
 
 def test_ambiguous_fix_with_an_unsure_filter_yaw_is_not_fused():
-    ekf = PadEkf(EkfSettings())
+    ekf = PadEkf(EKF)
     rng = np.random.default_rng(4)
     truth = circle_flight(0.0)
     ekf.on_navdata(navdata_from(truth, rng))
@@ -105,7 +107,7 @@ def test_ambiguous_fix_with_an_unsure_filter_yaw_is_not_fused():
 def test_start_on_ambiguous_fixes_then_the_arrow_sets_the_half_turn():
     # Low over the pad with the arrow out of view: the filter may start on either half-turn, and the first
     # full fix (the arrow comes into view) puts it on the right one at once, without waiting for reinit_after_s.
-    ekf = PadEkf(EkfSettings())
+    ekf = PadEkf(EKF)
     rng = np.random.default_rng(5)
     t = 0.0
     for i in range(40):
