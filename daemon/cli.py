@@ -21,6 +21,7 @@ COMMANDS: tuple[str, ...] = (
     "sim",
     "inspect",
     "run",
+    "preflight",
     "replay",
     "pad",
     "calibrate",

@@ -232,6 +232,31 @@ class Rates(_View):
     vision_fps: float
 
 
+class PreflightCheck(_View):
+    """One preflight check: what was measured, against which limit, and what to do when it fails."""
+
+    name: str = Field(description="stable identifier, e.g. 'battery', 'navdata_loss', 'pad_detected'")
+    ok: bool
+    value: str = Field(description="what was measured, with its unit")
+    limit: str = Field(description="what it must be, with its unit")
+    advice: str = Field(description="what to do about a failure (or a caveat on a pass); empty when nothing to say")
+
+
+class PreflightReport(_View):
+    """The go/no-go before take-off: ``go`` is true when every check is ok."""
+
+    go: bool
+    checks: list[PreflightCheck]
+
+
+class PreflightVerdict(_View):
+    """The latest preflight in brief, for the state and the take-off response."""
+
+    go: bool
+    failed: list[str] = Field(description="names of the checks that failed")
+    t: float = Field(description="s, daemon monotonic clock, when the checks ran")
+
+
 class StateSnapshot(_View):
     """Everything the console shows, at one instant."""
 
@@ -256,6 +281,7 @@ class StateSnapshot(_View):
     vision_worker: VisionWorkerStatus
     rates: Rates
     warnings: list[str] = Field(default_factory=list, description="active safety conditions, e.g. 'navdata lost 0.7 s: hover'")
+    preflight: PreflightVerdict | None = Field(None, description="the latest preflight's verdict (None before the first)")
 
 
 # --------------------------------------------------------------------------- the daemon
@@ -302,3 +328,6 @@ class FlightDaemonApi(Protocol):
         """Fly by an external controller's velocity (switches to EXTERNAL when allowed)."""
 
     def recording_path(self) -> Path | None: ...
+
+    async def preflight(self) -> PreflightReport:
+        """Run the preflight checks on the live link now (takes a few round trips to the drone)."""

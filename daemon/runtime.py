@@ -18,6 +18,7 @@ the recording is closed cleanly.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import time
 from collections.abc import AsyncIterator
@@ -29,12 +30,12 @@ from daemon import recorder as rec
 from daemon.components.control import ControlLoop
 from daemon.components.events import EventLog
 from daemon.components.gamepad_input import GamepadInput
-from daemon.components.link import LinkWatch
+from daemon.components.link import LinkTarget, LinkWatch
 from daemon.components.navdata import NavdataStream
 from daemon.components.rates import rate_meters
 from daemon.components.recording import Recording
 from daemon.components.shutdown import land_before_exit
-from daemon.components.snapshot import LinkTarget, StateAssembler
+from daemon.components.snapshot import StateAssembler
 from daemon.components.tasks import TaskSupervisor
 from daemon.components.telemetry import TelemetryPublisher
 from daemon.components.truth import TruthOverlay
@@ -48,6 +49,7 @@ from daemon.interface import (
     FlightDaemonApi,
     LandingRequest,
     Mode,
+    PreflightReport,
     SetPoint,
     StateSnapshot,
     Transition,
@@ -55,6 +57,7 @@ from daemon.interface import (
     VisionConfig,
     VisionProfileUpdate,
 )
+from daemon.preflight.runner import PreflightRunner
 from daemon.recorder import FlightRecorder
 from daemon.vision_worker import PipelineFactory, VisionWorker
 from drivers.ardrone2.drone import Drone
@@ -93,7 +96,8 @@ class FlightDaemon(FlightDaemonApi):
         self.tasks = TaskSupervisor(self._on_crash)
         self.recording = Recording(settings.recorder, enabled=settings.recorder.enabled if record is None else record, path=recording_path)
         self.events = EventLog(self.core, self.recording, self.now)
-        self.vision = VisionResults(settings, self.core, self.recording, self.events, self.rates["vision"], self.tasks, factory=factory, pipeline_name=pipeline_name)
+        window_s = settings.preflight.window_s
+        self.vision = VisionResults(settings, self.core, self.recording, self.events, self.rates["vision"], self.tasks, window_s, factory=factory, pipeline_name=pipeline_name)
         self.telemetry_publisher = TelemetryPublisher(settings.daemon.snapshot_hz, self.snapshot, self.rates["telemetry"], self.now)
         self.drone: Drone | None = None
         # The drone-bound streams exist from start() on.
@@ -102,6 +106,7 @@ class FlightDaemon(FlightDaemonApi):
         self.control: ControlLoop | None = None
         self.gamepad_input: GamepadInput | None = None
         self.truth: TruthOverlay | None = None
+        self.preflight_runner: PreflightRunner | None = None
         self._state: StateAssembler | None = None
 
     # ------------------------------------------------------------------ lifecycle
@@ -140,21 +145,32 @@ class FlightDaemon(FlightDaemonApi):
             spawn("gamepad", self.gamepad_input.run)
         if self.truth is not None:
             spawn("truth", self.truth.run)
+        spawn("preflight", self._first_preflight)
 
     def _build_streams(self, drone: Drone) -> None:
         s, core, recording, events, now = self.settings, self.core, self.recording, self.events, self.now
-        self.navdata = NavdataStream(drone, core, recording, events, self.rates["navdata"], now)
-        self.video = VideoStream(drone, core, self.vision, recording, self.rates["video"], s.ekf.video_latency_s, now)
+        window_s = s.preflight.window_s
+        self.navdata = NavdataStream(drone, core, recording, events, self.rates["navdata"], window_s, now)
+        self.video = VideoStream(drone, core, self.vision, recording, self.rates["video"], s.ekf.video_latency_s, window_s, now)
         if self._use_gamepad:
             self.gamepad_input = GamepadInput(s.gamepad, self, lambda: core.mode, recording, events, now)
         sticks = self.gamepad_input.sticks if self.gamepad_input is not None else (lambda: None)
         self.control = ControlLoop(s.control.rate_hz, drone, core, recording, events, self.rates["control"], now, sticks)
         if self.target.truth_port:
             self.truth = TruthOverlay(self.target.host, self.target.truth_port, recording, now)
+        self.preflight_runner = PreflightRunner(s, self.target, drone, self.navdata, self.video, self.vision, self.gamepad_input, recording.wanted, now)
         self._state = StateAssembler(
             transitions_kept=s.daemon.transitions_kept, target=self.target, drone=drone, core=core, events=events, navdata=self.navdata,
-            vision=self.vision, recording=recording, gamepad=self.gamepad_input, truth=self.truth, rates=self.rates, now=now,
+            vision=self.vision, recording=recording, gamepad=self.gamepad_input, truth=self.truth, preflight=self.preflight_runner,
+            rates=self.rates, now=now,
         )
+
+    async def _first_preflight(self) -> None:
+        """One preflight once vision runs and the windows are full, so the state (and a take-off) carries a verdict."""
+        with contextlib.suppress(RuntimeError):  # a worker that does not start is what the checks report
+            await self.vision.worker.wait_ready()
+        await asyncio.sleep(self.settings.preflight.window_s)
+        await self.preflight_runner.run()
 
     def _on_crash(self, name: str, error: Exception) -> None:
         self.events.event("safety", name, "RESTARTED", f"{name} coroutine crashed and was restarted: {type(error).__name__}: {error}")
@@ -239,6 +255,10 @@ class FlightDaemon(FlightDaemonApi):
     async def takeoff(self) -> None:
         control = self._started()
         self.core.takeoff(self.now())
+        verdict = self.preflight_runner.verdict
+        if verdict is not None and not verdict.go:
+            # Not refused: the operator was warned and confirmed; the record says what was known to be wrong.
+            self.events.event("safety", "PREFLIGHT_NO_GO", "TAKEOFF", f"take-off on a preflight no-go (failed: {', '.join(verdict.failed)})")
         control.wake()
 
     async def land(self) -> None:
@@ -301,3 +321,7 @@ class FlightDaemon(FlightDaemonApi):
 
     def recording_path(self) -> Path | None:
         return self.recording.path
+
+    async def preflight(self) -> PreflightReport:
+        self._started()
+        return await self.preflight_runner.run()

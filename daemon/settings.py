@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 from daemon.control.settings import ControlSettings, LandingSettings, PlannerSettings, SafetySettings
 from daemon.errors import ConfigError, format_validation_error
 from daemon.gamepad import GamepadSettings
+from daemon.preflight.settings import PreflightSettings
 from daemon.recorder import RecorderSettings
 from daemon.runtime_settings import DaemonSettings
 from drivers.ardrone2.settings import DriverSettings
@@ -53,6 +54,7 @@ class Settings(BaseModel):
     recorder: RecorderSettings
     sim: SimSettings
     tuning: TuningSettings
+    preflight: PreflightSettings
 
     def camera(self, name: str) -> CameraModel:
         try:

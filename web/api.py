@@ -11,9 +11,9 @@ from typing import Any
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import FileResponse
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
-from daemon.interface import LandingRequest, Mode, SetPoint, StateSnapshot, VelocityCommand, VisionConfig, VisionProfileUpdate
+from daemon.interface import LandingRequest, Mode, PreflightReport, PreflightVerdict, SetPoint, StateSnapshot, VelocityCommand, VisionConfig, VisionProfileUpdate
 from estimation.geometry import PadGeometry
 from web.context import client_key, console
 from web.errors import ErrorBody, error_response
@@ -34,6 +34,7 @@ class CommandAccepted(BaseModel):
     command: str
     mode: Mode
     phase: str
+    preflight: PreflightVerdict | None = Field(None, description="take-off only: the latest preflight's verdict; a no-go does not refuse the take-off, it is reported here")
 
 
 class ModeRequest(BaseModel):
@@ -61,10 +62,18 @@ async def state(request: Request) -> StateSnapshot:
     return console(request).daemon.snapshot()
 
 
-@router.post("/takeoff", response_model=CommandAccepted, dependencies=[_limited("command")])
+@router.post("/takeoff", response_model=CommandAccepted, dependencies=[_limited("command")],
+             summary="take off (on a preflight no-go too: the console asks the operator first; the response names the failed checks)")
 async def takeoff(request: Request) -> CommandAccepted:
-    await console(request).daemon.takeoff()
-    return _accepted(request, "takeoff")
+    daemon = console(request).daemon
+    await daemon.takeoff()
+    snap = daemon.snapshot()
+    return CommandAccepted(command="takeoff", mode=snap.mode, phase=snap.phase, preflight=snap.preflight)
+
+
+@router.get("/preflight", response_model=PreflightReport, summary="run the preflight checks on the live link now: go/no-go and every check")
+async def preflight(request: Request) -> PreflightReport:
+    return await console(request).daemon.preflight()
 
 
 @router.post("/land", response_model=CommandAccepted, dependencies=[_limited("command")], summary="land where the drone is (the drone's own landing)")

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import sys
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
+from typing import TextIO
 
 from daemon.errors import CommandError
 
@@ -43,16 +45,19 @@ def choose_target(args: argparse.Namespace, settings) -> TargetChoice:  # noqa: 
 
 
 @contextlib.asynccontextmanager
-async def open_target(choice: TargetChoice, settings, config_path: str | None) -> AsyncIterator:  # noqa: ANN001
-    """The :class:`LinkTarget` to connect to; for the simulator, its process runs for the duration of the block."""
+async def open_target(choice: TargetChoice, settings, config_path: str | None, out: TextIO = sys.stdout) -> AsyncIterator:  # noqa: ANN001
+    """The :class:`LinkTarget` to connect to; for the simulator, its process runs for the duration of the block.
+
+    Progress lines go to ``out`` (stderr when stdout carries JSON).
+    """
     from daemon.runtime import LinkTarget
     from daemon.sim_process import SimulatorProcess
 
     if not choice.simulated:
-        print(f"helideck: connecting to the drone at {choice.drone_host}", flush=True)
+        print(f"helideck: connecting to the drone at {choice.drone_host}", file=out, flush=True)
         yield LinkTarget(choice.drone_host, settings.driver.ports, simulated=False)
         return
     async with SimulatorProcess(config_path, scenario=choice.scenario, seed=choice.seed) as sim:
-        print(f"helideck: simulator running (scenario {choice.scenario or 'default'}, pid {sim.pid})", flush=True)
-        print("helideck: connecting to the simulator at 127.0.0.1", flush=True)
+        print(f"helideck: simulator running (scenario {choice.scenario or 'default'}, pid {sim.pid})", file=out, flush=True)
+        print("helideck: connecting to the simulator at 127.0.0.1", file=out, flush=True)
         yield LinkTarget("127.0.0.1", sim.ports, simulated=True, truth_port=sim.truth_port)

@@ -1,13 +1,27 @@
-"""The driver's link events (no navdata for ``link_loss_timeout_s``, and its return) as transitions with reasons.
+"""The link to the drone: where it is, and its events (no navdata for ``link_loss_timeout_s``, and its return).
 
-The flight core reacts to navdata silence by its own timestamps; this only
-tells the operator and the recording when and for how long the link was gone.
+The flight core reacts to navdata silence by its own timestamps; the watch
+only tells the operator and the recording, with reasons, when and for how
+long the link was gone.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from daemon.components.events import EventLog
 from drivers.ardrone2.drone import Drone, LinkLost, LinkRestored
+from drivers.ardrone2.settings import DriverPorts
+
+
+@dataclass(frozen=True, slots=True)
+class LinkTarget:
+    """Where the drone is: a real AR.Drone or the simulator, reached through the same sockets."""
+
+    host: str
+    ports: DriverPorts
+    simulated: bool
+    truth_port: int | None = None  # simulator's ground-truth TCP port (display and recording only)
 
 
 class LinkWatch:

@@ -1,4 +1,4 @@
-"""Events per second over a sliding window: the loop and stream rates the console shows."""
+"""Sliding windows over the streams: events per second for the console, samples for the preflight."""
 
 from __future__ import annotations
 
@@ -30,3 +30,24 @@ class RateMeter:
 def rate_meters() -> dict[str, RateMeter]:
     """One meter per stream the daemon runs, keyed by :data:`RATE_NAMES`."""
     return {name: RateMeter() for name in RATE_NAMES}
+
+
+class SampleWindow:
+    """Time-stamped samples over the last ``window_s`` (navdata sequence numbers, fixes per frame): the preflight's evidence."""
+
+    def __init__(self, window_s: float) -> None:
+        self.window_s = window_s
+        self._samples: deque[tuple[float, float]] = deque()
+
+    def add(self, t: float, value: float) -> None:
+        self._samples.append((t, value))
+        self._trim(t)
+
+    def samples(self, now: float) -> list[tuple[float, float]]:
+        """``(t, value)`` pairs inside the window ending at ``now``, oldest first."""
+        self._trim(now)
+        return list(self._samples)
+
+    def _trim(self, now: float) -> None:
+        while self._samples and now - self._samples[0][0] > self.window_s:
+            self._samples.popleft()

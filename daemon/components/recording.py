@@ -36,6 +36,11 @@ class Recording:
         self._encoding: asyncio.Task | None = None
 
     @property
+    def wanted(self) -> bool:
+        """This flight is to be recorded (``start`` opens the file)."""
+        return self._enabled
+
+    @property
     def on(self) -> bool:
         """Recording now: callers skip building costly payloads otherwise."""
         return self.recorder is not None

@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from daemon.components.events import EventLog
 from daemon.components.gamepad_input import GamepadInput, gamepad_status
+from daemon.components.link import LinkTarget
 from daemon.components.navdata import NavdataStream
 from daemon.components.rates import RateMeter
 from daemon.components.recording import Recording
@@ -17,18 +17,8 @@ from daemon.components.views import fused_view, navdata_view, pose_view, truth_v
 from daemon.components.vision import VisionResults
 from daemon.core import FlightCore
 from daemon.interface import LinkStatus, Rates, SetPoint, StateSnapshot
+from daemon.preflight.runner import PreflightRunner
 from drivers.ardrone2.drone import Drone
-from drivers.ardrone2.settings import DriverPorts
-
-
-@dataclass(frozen=True, slots=True)
-class LinkTarget:
-    """Where the drone is: a real AR.Drone or the simulator, reached through the same sockets."""
-
-    host: str
-    ports: DriverPorts
-    simulated: bool
-    truth_port: int | None = None  # simulator's ground-truth TCP port (display and recording only)
 
 
 class StateAssembler:
@@ -47,6 +37,7 @@ class StateAssembler:
         recording: Recording,
         gamepad: GamepadInput | None,
         truth: TruthOverlay | None,
+        preflight: PreflightRunner,
         rates: dict[str, RateMeter],
         now: Callable[[], float],
     ) -> None:
@@ -60,6 +51,7 @@ class StateAssembler:
         self._recording = recording
         self._gamepad = gamepad
         self._truth = truth
+        self._preflight = preflight
         self._rates = rates
         self._now = now
 
@@ -110,4 +102,5 @@ class StateAssembler:
                 vision_fps=rate["vision"],
             ),
             warnings=warnings,
+            preflight=self._preflight.verdict,
         )

@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from daemon.components.rates import RateMeter
+from daemon.components.rates import RateMeter, SampleWindow
 from daemon.components.recording import Recording
 from daemon.components.vision import VisionResults
 from daemon.core import FlightCore
@@ -28,9 +28,10 @@ def frame_meta(core: FlightCore, frame_number: int, received_t: float, video_lat
 
 
 class VideoStream:
-    """``run`` consumes ``drone.video()``; ``latest_frame`` is the newest raw BGR picture (None before the first)."""
+    """``run`` consumes ``drone.video()``; ``latest_frame`` is the newest raw BGR picture (None before the first),
+    ``frames`` the recent decoded frames' numbers."""
 
-    def __init__(self, drone: Drone, core: FlightCore, vision: VisionResults, recording: Recording, meter: RateMeter, video_latency_s: float, now: Callable[[], float]) -> None:
+    def __init__(self, drone: Drone, core: FlightCore, vision: VisionResults, recording: Recording, meter: RateMeter, video_latency_s: float, window_s: float, now: Callable[[], float]) -> None:
         self._drone = drone
         self._core = core
         self._vision = vision
@@ -39,12 +40,14 @@ class VideoStream:
         self._video_latency_s = video_latency_s
         self._now = now
         self.latest_frame: np.ndarray | None = None
+        self.frames = SampleWindow(window_s)
 
     async def run(self) -> None:
         async for frame in self._drone.video():
             t = frame.received_at or self._now()
             self.latest_frame = frame.image
             self._meter.tick(t)
+            self.frames.add(t, frame.frame_number)
             self._vision.submit(frame.image, frame_meta(self._core, frame.frame_number, t, self._video_latency_s))
             self._recording.offer_frame(frame.image, t)
             self._vision.show_raw(frame.image, t)

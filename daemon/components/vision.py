@@ -16,7 +16,7 @@ import numpy as np
 from daemon import recorder as rec
 from daemon.broadcast import Latest
 from daemon.components.events import EventLog
-from daemon.components.rates import RateMeter
+from daemon.components.rates import RateMeter, SampleWindow
 from daemon.components.recording import Recording, vision_payload
 from daemon.components.tasks import TaskSupervisor
 from daemon.core import FlightCore
@@ -29,7 +29,8 @@ TASK_NAME = "vision"
 
 
 class VisionResults:
-    """Owns ``worker``; ``run`` is the results loop (supervised as :data:`TASK_NAME`)."""
+    """Owns ``worker``; ``run`` is the results loop (supervised as :data:`TASK_NAME`); ``fixes`` holds 1 per recent
+    result that found the pad's pose, 0 per one that did not."""
 
     def __init__(
         self,
@@ -39,6 +40,7 @@ class VisionResults:
         events: EventLog,
         meter: RateMeter,
         tasks: TaskSupervisor,
+        window_s: float,
         *,
         factory: PipelineFactory | None,
         pipeline_name: str | None,
@@ -57,6 +59,7 @@ class VisionResults:
         self.jpeg: Latest[bytes] = Latest()  # the console's picture: annotated by the worker, raw while it is down
         self.last_result: VisionResult | None = None
         self.last_result_t: float | None = None
+        self.fixes = SampleWindow(window_s)
         self._raw_jpeg_t = -np.inf
 
     async def start(self) -> None:
@@ -95,6 +98,7 @@ class VisionResults:
 
     def _on_output(self, output: VisionOutput) -> None:
         self._meter.tick(output.done_t)
+        self.fixes.add(output.done_t, 1.0 if output.result is not None and output.result.estimate is not None else 0.0)
         if output.jpeg is not None:
             self.jpeg.publish(output.jpeg)
         if output.result is not None:

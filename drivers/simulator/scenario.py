@@ -85,6 +85,13 @@ class CameraSpec(_Section):
     motion_blur: bool = True
 
 
+class LinkSpec(_Section):
+    """A lossy Wi-Fi link: each navdata packet and each AT datagram is lost with these odds (seeded, independent)."""
+
+    navdata_loss: float = Field(0.0, ge=0, le=0.9, description="share of navdata packets (UDP 5554) that never arrive")
+    at_loss: float = Field(0.0, ge=0, le=0.9, description="share of AT datagrams (UDP 5556) the drone never receives")
+
+
 class EventSpec(_Section):
     """A scripted disturbance active during [start_s, start_s + duration_s)."""
 
@@ -113,6 +120,7 @@ class Scenario(_Section):
     wind: WindSpec = WindSpec()
     lighting: LightingSpec = LightingSpec()
     camera: CameraSpec = CameraSpec()
+    link: LinkSpec = LinkSpec()
     drone_config: dict[str, str] = Field(default_factory=dict, description="AT*CONFIG key → value applied at start")
     events: tuple[EventSpec, ...] = ()
 

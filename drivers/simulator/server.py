@@ -244,6 +244,8 @@ class SimServer:
 
     def _on_at(self, data: bytes) -> None:
         self.datagrams += 1
+        if self.sim.lose_at_datagram():
+            return
         if self.fast:
             self._at_queue.put_nowait(data)
             return
@@ -281,7 +283,7 @@ class SimServer:
         if due.navdata:
             packet = sim.navdata_packet()  # built whether or not anyone listens: numbering never depends on clients
             self._last_navdata = packet
-            if not sim.navdata_lost and self._navdata_transport is not None:
+            if not sim.navdata_lost and not sim.lose_navdata_packet() and self._navdata_transport is not None:
                 for addr in self.navdata_clients:
                     self._navdata_transport.sendto(packet, addr)
         if due.truth and self.truth.writers:

@@ -165,6 +165,8 @@ class Simulation:
         self.sea_spec = SeaSpec(drift_velocity=sc.sea.drift_velocity, wave_contrast=sc.sea.wave_contrast)
         self._wind_rng = np.random.default_rng([self.seed, 0])
         self.sensors = Sensors(self.sim.sensors, np.random.default_rng([self.seed, 1]), self.sim.flight.rest_height)
+        self._navdata_loss_rng = np.random.default_rng([self.seed, 3])
+        self._at_loss_rng = np.random.default_rng([self.seed, 4])
         self.link = _Link(video_channel=self.sim.drone.video_channel)
         self.link.navdata_mode = "demo" if self.sim.drone.navdata_demo else "bootstrap"
         self.link.config = self._default_config()
@@ -355,6 +357,18 @@ class Simulation:
     @property
     def video_lost(self) -> bool:
         return self._event_active("video_dropout")
+
+    def lose_navdata_packet(self) -> bool:
+        """Whether the packet just built is lost on the way ([link] navdata_loss); one draw per packet, clients or not."""
+        return self._lose(self._navdata_loss_rng, self.scenario.link.navdata_loss)
+
+    def lose_at_datagram(self) -> bool:
+        """Whether an AT datagram arriving now is lost on the way ([link] at_loss); one draw per datagram."""
+        return self._lose(self._at_loss_rng, self.scenario.link.at_loss)
+
+    @staticmethod
+    def _lose(rng: np.random.Generator, share: float) -> bool:
+        return share > 0.0 and bool(rng.random() < share)
 
     def _wind(self) -> np.ndarray:
         w = self.scenario.wind

@@ -22,6 +22,8 @@ from daemon.interface import (
     LinkStatus,
     Mode,
     PoseView,
+    PreflightCheck,
+    PreflightReport,
     Rates,
     RecordingStatus,
     SetPoint,
@@ -144,3 +146,6 @@ class DaemonDouble:
 
     def recording_path(self) -> Path | None:
         return self.recording
+
+    async def preflight(self) -> PreflightReport:
+        return PreflightReport(go=True, checks=[PreflightCheck(name="battery", ok=True, value="80 %", limit=">= 40 %", advice="")])
