@@ -20,6 +20,7 @@ from typing import Literal, Protocol, runtime_checkable
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from daemon.errors import HelideckError
+from estimation.hsv import HsvProfile
 
 # --------------------------------------------------------------------------- errors
 
@@ -323,6 +324,9 @@ class FlightDaemonApi(Protocol):
     def vision_config(self) -> VisionConfig: ...
 
     async def set_vision_config(self, update: VisionProfileUpdate) -> VisionConfig: ...
+
+    async def save_vision_profile(self, name: str, profile: HsvProfile) -> VisionConfig:
+        """Make a colour profile (saved from the Tuning tab) selectable now; CommandRejected if the schema refuses it."""
 
     async def external_velocity(self, command: VelocityCommand) -> None:
         """Fly by an external controller's velocity (switches to EXTERNAL when allowed)."""

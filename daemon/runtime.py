@@ -61,6 +61,7 @@ from daemon.preflight.runner import PreflightRunner
 from daemon.recorder import FlightRecorder
 from daemon.vision_worker import PipelineFactory, VisionWorker
 from drivers.ardrone2.drone import Drone
+from estimation.hsv import HsvProfile
 
 __all__ = ["FlightDaemon", "LinkTarget"]
 
@@ -304,6 +305,9 @@ class FlightDaemon(FlightDaemonApi):
 
     async def set_vision_config(self, update: VisionProfileUpdate) -> VisionConfig:
         return await self.vision.switch(update)
+
+    async def save_vision_profile(self, name: str, profile: HsvProfile) -> VisionConfig:
+        return self.vision.save_profile(name, profile)
 
     async def external_velocity(self, command: VelocityCommand) -> None:
         t = self.now()

@@ -32,9 +32,10 @@ class PipelineFactory:
         return AnnotatedPipeline(build_pipeline(self.pipeline, self.vision, self.pad, self.camera, self.profile))
 
 
-def pipeline_factory(settings, pipeline: str | None = None, profile: str | None = None) -> PipelineFactory:  # noqa: ANN001 - daemon.settings.Settings
-    """The factory for the configured (or the named) pipeline and colour profile."""
-    vision = settings.vision
+def pipeline_factory(settings, pipeline: str | None = None, profile: str | None = None, vision: VisionSettings | None = None) -> PipelineFactory:  # noqa: ANN001, E501 - daemon.settings.Settings
+    """The factory for the configured (or the named) pipeline and colour profile; ``vision`` replaces ``[vision]``
+    (the run-time profile registry's copy, holding profiles saved since start)."""
+    vision = vision or settings.vision
     return PipelineFactory(pipeline or vision.pipeline, profile or vision.profile, vision, settings.pad, settings.camera(vision.camera))
 
 

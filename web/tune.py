@@ -7,8 +7,9 @@ raw camera picture (``POST /api/tune/capture``, when the daemon offers
 (``POST /api/tune/mask``), asks for a suggestion from a click on the green
 disc (``POST /api/tune/suggest``), checks whether the pipeline finds the pad
 with the boxes (``POST /api/tune/check``) and saves them as
-``[vision.hsv_profiles.NAME]`` (``POST /api/tune/save``). Selecting a profile
-at run time goes through ``PUT /api/config/vision``.
+``[vision.hsv_profiles.NAME]`` (``POST /api/tune/save``), which also hands
+it to the running daemon, so it can be selected in flight at once through
+``PUT /api/config/vision``.
 
 Profiles are read from ``app.state.config_path`` (else the default
 configuration) and saved only into ``app.state.config_path``: a console
@@ -263,6 +264,7 @@ async def save(request: Request, body: SaveRequest):  # noqa: ANN201 - the resul
     comment = f"tuned in the console on a {state.source or 'picture'}"
     async with state.lock:
         await _offload(lambda: write_table(path, ("vision", "hsv_profiles", body.name), profile_table(body.profile), comment))
-    return Saved(name=body.name, path=str(path),
-                 note="saved; the running daemon picks up new profiles on restart, existing ones via PUT /api/config/vision")
+    # The file is validated before it is replaced; the running daemon learns the profile now (same schema).
+    await request.app.state.console.daemon.save_vision_profile(body.name, body.profile)
+    return Saved(name=body.name, path=str(path), note="saved; selectable now (Use in flight, or PUT /api/config/vision)")
 

@@ -16,6 +16,7 @@ import numpy as np
 from daemon import recorder as rec
 from daemon.broadcast import Latest
 from daemon.components.events import EventLog
+from daemon.components.profiles import ProfileRegistry
 from daemon.components.rates import RateMeter, SampleWindow
 from daemon.components.recording import Recording, vision_payload
 from daemon.components.tasks import TaskSupervisor
@@ -23,6 +24,7 @@ from daemon.core import FlightCore
 from daemon.interface import CommandRejected, VisionConfig, VisionProfileUpdate, VisionWorkerStatus
 from daemon.vision_factory import PIPELINES, pipeline_factory
 from daemon.vision_worker import FrameMeta, PipelineFactory, VisionOutput, VisionWorker, WorkerDied, WorkerStarted
+from estimation.hsv import HsvProfile
 from estimation.vision_types import VisionResult
 
 TASK_NAME = "vision"
@@ -53,6 +55,8 @@ class VisionResults:
         self._tasks = tasks
         self.pipeline = settings.vision.pipeline
         self.profile = settings.vision.profile
+        self.profiles = ProfileRegistry(settings.vision)
+        self._running_boxes = self.profiles.get(self.profile)  # what the worker was built with: a re-saved profile needs a new one
         self._factory = factory or pipeline_factory(settings)
         self._worker_name = pipeline_name or self.pipeline
         self.worker: VisionWorker | None = None
@@ -114,21 +118,29 @@ class VisionResults:
     # ------------------------------------------------------------------ pipeline and profile
 
     def config(self) -> VisionConfig:
-        return VisionConfig(pipeline=self.pipeline, profile=self.profile, pipelines=list(PIPELINES), profiles=sorted(self._settings.vision.hsv_profiles))
+        return VisionConfig(pipeline=self.pipeline, profile=self.profile, pipelines=list(PIPELINES), profiles=self.profiles.names())
+
+    def save_profile(self, name: str, profile: HsvProfile) -> VisionConfig:
+        """A profile saved in the Tuning tab: selectable from now on (``switch``), validated like the file."""
+        self.profiles.save(name, profile)
+        self._events.event("mode", "VISION", "VISION", f"colour profile {name!r} saved: selectable now")
+        return self.config()
 
     async def switch(self, update: VisionProfileUpdate) -> VisionConfig:
-        """Another pipeline or colour profile means a new worker; the control loop flies on dead reckoning meanwhile."""
+        """Another pipeline or colour profile (or new boxes under the running profile's name) means a new worker;
+        the control loop flies on dead reckoning meanwhile."""
         pipeline = update.pipeline or self.pipeline
         profile = update.profile or self.profile
         if pipeline not in PIPELINES:
             raise CommandRejected(f"unknown pipeline {pipeline!r}; available: {', '.join(PIPELINES)}")
-        profiles = self._settings.vision.hsv_profiles
-        if profile not in profiles:
-            raise CommandRejected(f"unknown colour profile {profile!r}; available: {', '.join(sorted(profiles))}")
-        if (pipeline, profile) != (self.pipeline, self.profile):
-            self.pipeline, self.profile = pipeline, profile
+        if profile not in self.profiles:
+            raise CommandRejected(f"unknown colour profile {profile!r}; available: {', '.join(self.profiles.names())}")
+        boxes = self.profiles.get(profile)
+        if (pipeline, profile, boxes) != (self.pipeline, self.profile, self._running_boxes):
+            self.pipeline, self.profile, self._running_boxes = pipeline, profile, boxes
             old = self.worker
-            new = VisionWorker(pipeline_factory(self._settings, pipeline, profile), self._settings.daemon.vision_worker, pipeline)
+            factory = pipeline_factory(self._settings, pipeline, profile, vision=self.profiles.vision)
+            new = VisionWorker(factory, self._settings.daemon.vision_worker, pipeline)
             await new.start(wait_ready=False)
             self.worker = new
             self._tasks.respawn(TASK_NAME)

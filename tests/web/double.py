@@ -34,6 +34,7 @@ from daemon.interface import (
     VisionProfileUpdate,
     VisionWorkerStatus,
 )
+from estimation.hsv import HsvProfile
 
 LIMITS = {"x": (-5.0, 5.0), "y": (-5.0, 5.0), "z": (0.0, 10.0), "yaw_deg": (-180.0, 180.0)}
 
@@ -143,6 +144,11 @@ class DaemonDouble:
             if abs(value) > 1.0:
                 raise SetPointOutOfRange(name, value, -1.0, 1.0)
         self.commands.append(("external", command))
+
+    async def save_vision_profile(self, name: str, profile: HsvProfile) -> VisionConfig:
+        self.vision = self.vision.model_copy(update={"profiles": sorted({*self.vision.profiles, name})})
+        self.commands.append(("save_profile", name))
+        return self.vision
 
     def recording_path(self) -> Path | None:
         return self.recording
