@@ -156,7 +156,8 @@ class FlightDaemon(FlightDaemonApi):
         if self._use_gamepad:
             self.gamepad_input = GamepadInput(s.gamepad, self, lambda: core.mode, recording, events, now)
         sticks = self.gamepad_input.sticks if self.gamepad_input is not None else (lambda: None)
-        self.control = ControlLoop(s.control.rate_hz, drone, core, recording, events, self.rates["control"], now, sticks)
+        self.control = ControlLoop(s.control.rate_hz, s.daemon.control_max_hz, s.daemon.control_on_fix, drone, core, recording, events, self.rates["control"], now, sticks)
+        self.vision.on_fix = self.control.on_fix
         if self.target.truth_port:
             self.truth = TruthOverlay(self.target.host, self.target.truth_port, recording, now)
         self.preflight_runner = PreflightRunner(s, self.target, drone, self.navdata, self.video, self.vision, self.gamepad_input, recording.wanted, now)

@@ -17,4 +17,6 @@ class DaemonSettings(BaseModel):
     shutdown: Literal["land", "hover"] = Field("land", description="what Ctrl-C / SIGTERM does while flying before the process exits")
     shutdown_timeout_s: float = Field(15.0, gt=0.0, le=120.0, description="longest wait for the drone to land on shutdown")
     raw_jpeg_hz: float = Field(10.0, ge=0.0, le=60.0, description="console frames encoded in the daemon while the vision worker is down")
+    control_on_fix: bool = Field(description="a new vision fix ticks the control loop at once, between its [control] rate_hz ticks")
+    control_max_hz: float = Field(gt=0.0, le=500.0, description="most control ticks per second, woken ones included (at least [control] rate_hz)")
     vision_worker: VisionWorkerSettings = VisionWorkerSettings()

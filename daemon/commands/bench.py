@@ -14,6 +14,7 @@ BENCHMARKS: dict[str, str] = {
     "flight": "flight",
     "estop": "estop",
     "web": "web",
+    "latency": "latency",
 }
 
 

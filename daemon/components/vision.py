@@ -10,6 +10,8 @@ worker is down the console still sees the raw camera (``show_raw``).
 from __future__ import annotations
 
 
+from collections.abc import Callable
+
 import cv2
 import numpy as np
 
@@ -65,6 +67,7 @@ class VisionResults:
         self.last_result_t: float | None = None
         self.fixes = SampleWindow(window_s)
         self._raw_jpeg_t = -np.inf
+        self.on_fix: Callable[[float, float, float], None] | None = None  # (frame_t, fix_t, worker CPU s): the control loop
 
     async def start(self) -> None:
         self.worker = VisionWorker(self._factory, self._settings.daemon.vision_worker, self._worker_name)
@@ -112,6 +115,9 @@ class VisionResults:
                 self._core.on_vision(output.result, output.done_t)
             except Exception as error:  # a malformed result is dropped, vision carries on
                 self._events.input_error("vision", error)
+            else:
+                if output.result.estimate is not None and self.on_fix is not None:
+                    self.on_fix(output.meta.capture_t, output.done_t, output.duration_s)
         if self._recording.on:
             self._recording.record(rec.VISION_TOPIC, output.meta.capture_t, vision_payload(output))
 
