@@ -125,7 +125,9 @@ def _config_path(request: Request) -> Path:
 
 
 def _settings(request: Request) -> Settings:
-    return load_settings(_config_path(request))  # re-read: a save must show at once
+    path = _config_path(request)
+    # Re-read: a save must show at once. No file yet (nothing saved): the defaults and the environment.
+    return load_settings(path if path.is_file() else None)
 
 
 async def _offload(function, *args):

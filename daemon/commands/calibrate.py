@@ -124,8 +124,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--min-views {args.min_views}: at least 3 views are needed to solve for distortion")
     if args.max_views < args.min_views:
         raise CommandError(f"--max-views {args.max_views} must not be below --min-views {args.min_views}")
-    config_path = Path(args.config) if args.config else default_config_path()
-    settings = load_settings(config_path)
+    config_path = Path(args.config) if args.config else default_config_path()  # saved into; created if missing
+    settings = load_settings(args.config)
     base_name = args.base or (args.profile if args.profile in settings.cameras else DEFAULT_PROFILE)
     base = settings.camera(base_name)
 

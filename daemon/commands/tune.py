@@ -84,8 +84,8 @@ def make_pipeline_factory(settings: Settings, pipeline: str, camera_name: str, p
 def run(args: argparse.Namespace) -> int:
     if not 0.0 < args.seconds <= 600.0:
         raise CommandError(f"--seconds {args.seconds:g}: give a duration between 0 and 600 s")
-    config_path = Path(args.config) if args.config else default_config_path()
-    settings = load_settings(config_path)
+    config_path = Path(args.config) if args.config else default_config_path()  # saved into; created if missing
+    settings = load_settings(args.config)
     vision = settings.vision
     pipeline = args.pipeline or vision.pipeline
     camera_name = args.camera or vision.camera

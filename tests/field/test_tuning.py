@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import tomllib
 
 import cv2
 import numpy as np
@@ -158,3 +159,16 @@ def test_suggestion_follows_shading_across_the_disc(world, lighting):
     assert np.count_nonzero(suggestion.disc_mask) > 0.8 * annulus_m2 * px_per_m ** 2
     found = [ThesisPipeline(r, camera, suggestion.profile, settings.vision.thesis).process(image).estimate is not None for image in images]
     assert all(found), found
+
+
+def test_a_save_without_a_settings_file_creates_one_holding_only_the_profile(world, hazy_pictures, tmp_path, monkeypatch, capsys):
+    _, _, camera = world
+    monkeypatch.chdir(tmp_path)  # no ./config.toml here, no --config: the shipped defaults alone
+    monkeypatch.delenv("HELIDECK_CONFIG", raising=False)
+    click = pixel_of(camera, HOVER_POSES[0], GREEN_POINT)
+    status = main(["tune", str(hazy_pictures[0]), "--base", "sim", "--compare", "sim", "--click", f"{click[0]},{click[1]}", "--save", "haze"])
+    assert status == 0, capsys.readouterr().err
+    saved = tomllib.loads((tmp_path / "config.toml").read_text(encoding="utf-8"))
+    assert list(saved) == ["vision"] and list(saved["vision"]) == ["hsv_profiles"] and list(saved["vision"]["hsv_profiles"]) == ["haze"]
+    layered = load_settings(environ={}, overrides=())  # ./config.toml over the shipped defaults
+    assert set(layered.vision.hsv_profiles) == {"sim", "indoor", "outdoor", "haze"}
