@@ -9,13 +9,12 @@ traceback and never a silently ignored typo. Angles are in degrees here
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from estimation.errors import HelideckError, format_validation_error
+from estimation.errors import HelideckError, format_validation_error, read_toml
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
@@ -38,10 +37,11 @@ class StartSpec(_Section):
 
 
 class ShipSpec(_Section):
-    """Ship motion: steady surge plus sinusoidal heave, roll and pitch about the waterline below the pad."""
+    """Ship motion: steady surge (straight or turning at a constant rate) plus sinusoidal heave, roll and pitch about the waterline below the pad."""
 
     surge_speed: float = Field(0.0, ge=-15, le=15, description="m/s along the ship's heading")
-    heading_deg: float = Field(0.0, ge=-360, le=360, description="bow direction in the world frame")
+    heading_deg: float = Field(0.0, ge=-360, le=360, description="bow direction in the world frame at t = 0")
+    turn_rate_deg_s: float = Field(0.0, ge=-10, le=10, description="constant rate of turn (deg/s), positive to port; the ship sails a circle")
     freeboard: float = Field(3.0, gt=0.2, le=30, description="deck height above the calm sea (m)")
     heave_amplitude: float = Field(0.0, ge=0, le=5)
     heave_period_s: float = Field(8.0, gt=0.5)
@@ -78,6 +78,13 @@ class LightingSpec(_Section):
     exposure_period_s: float = Field(6.0, gt=0.1)
     ambient: float = Field(0.55, ge=0, le=1)
     glare: float = Field(0.0, ge=0, le=255, description="peak DN of the sun's reflection")
+    tint_bgr: tuple[float, float, float] = Field((1.0, 1.0, 1.0), description="colour of the light as B, G, R gains in (0, 2]: warm dusk light has less blue")
+
+    @model_validator(mode="after")
+    def _tint(self) -> "LightingSpec":
+        if not all(0.0 < gain <= 2.0 for gain in self.tint_bgr):
+            raise ValueError("tint_bgr gains must lie in (0, 2]")
+        return self
 
 
 class CameraSpec(_Section):
@@ -155,13 +162,5 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load and validate a scenario; every failure is a one-line :class:`ScenarioError`."""
     path = scenario_path(name_or_path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        known = ", ".join(bundled_scenarios())
-        raise ScenarioError(f"cannot read scenario {path}: {error.strerror or error} (bundled: {known})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"{path}: not valid TOML: {error}") from None
+    data = read_toml(path, ScenarioError, "scenario", f" (bundled: {', '.join(bundled_scenarios())})")
     return parse_scenario(data, str(path))
