@@ -35,6 +35,7 @@ from drivers.simulator.settings import SimSettings
 from estimation.baseline import BaselineSettings
 from estimation.camera import CameraModel
 from estimation.ekf import EkfSettings
+from estimation.errors import read_toml
 from estimation.geometry import PadGeometry
 from estimation.tuning import TuningSettings
 from estimation.vision_settings import VisionSettings
@@ -104,13 +105,6 @@ def user_config_path(path: str | os.PathLike[str] | None = None, environ: Mappin
     return chosen
 
 
-def _read(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise ConfigError(f"cannot read configuration {path}: {error.strerror or error}") from None
-
-
 _command_line: tuple[str, ...] = ()
 
 
@@ -164,7 +158,7 @@ def resolve_settings(path: str | os.PathLike[str] | None = None, *, environ: Map
     upper: list[Layer] = []
     user = user_config_path(path, environ)
     if user is not None:
-        upper.append(Layer(str(user), parse_toml(_read(user), str(user))))
+        upper.append(Layer(str(user), read_toml(user, ConfigError, "configuration")))
     upper += environment_layers(environ, Settings)
     upper += command_line_layers(command_line_overrides() if overrides is None else overrides, Settings)
     return _resolve(upper)
@@ -172,6 +166,7 @@ def resolve_settings(path: str | os.PathLike[str] | None = None, *, environ: Map
 
 def load_settings(path: str | os.PathLike[str] | None = None, *, environ: Mapping[str, str] | None = None,
                   overrides: Sequence[str] | None = None) -> Settings:
+    """The validated settings of every layer (see :func:`resolve_settings`); a ConfigError names any bad key."""
     return resolve_settings(path, environ=environ, overrides=overrides).settings
 
 
