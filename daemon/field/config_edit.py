@@ -123,11 +123,6 @@ def set_table(text: str, table: Sequence[str], values: Mapping[str, TomlValue], 
     return "\n".join(lines) + "\n"
 
 
-def validate_text(text: str, source: str) -> Settings:
-    """Load as the user's file over the shipped defaults; raise ConfigError naming the key if it would not load."""
-    return settings_from_text(text, source)
-
-
 NEW_FILE_HEADER = (
     "# helideck settings: only the keys set here differ from the shipped defaults\n"
     "# (`helideck config defaults` prints those; `helideck config show` the effective values).\n"
@@ -141,7 +136,7 @@ def write_table(path: Path, table: Sequence[str], values: Mapping[str, TomlValue
     except OSError as error:
         raise ConfigError(f"cannot read configuration {path}: {error.strerror or error}") from None
     updated = set_table(original, table, values, comment)
-    settings = validate_text(updated, str(path))
+    settings = settings_from_text(updated, str(path))  # as it will load over the defaults; a bad edit raises, naming the key
     directory = path.resolve().parent
     try:
         fd, temporary = tempfile.mkstemp(prefix=".config-", suffix=".toml", dir=directory)
