@@ -28,6 +28,7 @@ from daemon.config_layers import DEFAULT_SOURCE, Key, Layer, Merged, check_known
 from daemon.control.settings import ControlSettings, LandingSettings, PlannerSettings, SafetySettings
 from daemon.errors import ConfigError, format_validation_error
 from daemon.gamepad import GamepadSettings
+from daemon.preflight.settings import PreflightSettings
 from daemon.recorder import RecorderSettings
 from daemon.runtime_settings import DaemonSettings
 from drivers.ardrone2.settings import DriverSettings
@@ -67,6 +68,7 @@ class Settings(BaseModel):
     recorder: RecorderSettings
     sim: SimSettings
     tuning: TuningSettings
+    preflight: PreflightSettings
 
     def camera(self, name: str) -> CameraModel:
         try:
