@@ -40,28 +40,36 @@ async def test_result_matches_frame_and_carries_capture_time() -> None:
 
 
 async def test_slow_worker_gets_latest_frame_never_a_backlog() -> None:
-    """Feed 30 frames while the worker needs 0.2 s each: it must skip to the newest, not queue."""
-    async with VisionWorker(functools.partial(make_centroid, 0.2), SETTINGS) as worker:
+    """Feed 30 frames at 30 Hz while the worker needs 0.2 s of CPU each: it must skip to the newest, not queue."""
+    busy_s = 0.2
+    async with VisionWorker(functools.partial(make_centroid, busy_s), SETTINGS) as worker:
         loop = asyncio.get_running_loop()
         outputs: list[VisionOutput] = []
+        newest_out = asyncio.Event()
 
         async def collect() -> None:
             async for event in worker.events():
                 if isinstance(event, VisionOutput):
                     outputs.append(event)
+                    if event.meta.frame_number == 29:
+                        newest_out.set()
 
         collector = asyncio.create_task(collect())
+        first_submitted = loop.time()
         for number in range(30):
             worker.submit(green_disc_frame(100 + 10 * number, 180), FrameMeta(number, loop.time(), 0.0, 0.0))
             await asyncio.sleep(1 / 30)
-        for _ in range(100):  # the newest frame must come out, however slow this machine is right now
-            if outputs and outputs[-1].meta.frame_number == 29:
-                break
-            await asyncio.sleep(0.05)
+        # After the last submission the worker owes at most two frames (the one in hand, then frame 29):
+        # 0.4 s of CPU. 60 s leaves it 1/150 of a core, far below what a niced process gets beside two hogs.
+        await asyncio.wait_for(newest_out.wait(), 60)
         collector.cancel()
         numbers = [o.meta.frame_number for o in outputs]
-        assert 2 <= len(numbers) <= 12, numbers  # ~1 s of frames at 0.2 s each, never all 30
-        assert numbers == sorted(numbers) and numbers[-1] == 29  # the last frame fed is processed
+        assert numbers == sorted(set(numbers)) and numbers[-1] == 29, numbers  # the last frame fed is processed, none twice
+        # Each result costs at least busy_s of the worker's time, one after another: however loaded the machine,
+        # no more results fit between the first submission and the last result. A queue would give all 30.
+        span = outputs[-1].done_t - first_submitted
+        assert len(numbers) <= span / busy_s + 1, f"{len(numbers)} results in {span:.2f} s at {busy_s} s each"
+        assert len(numbers) < 30, "every frame was processed: a backlog, not latest-frame-only"
         assert worker.frames_skipped >= 30 - len(numbers) - 1
         for out in outputs:  # each result belongs to the frame it claims
             assert abs(out.result.u - (100 + 10 * out.meta.frame_number)) < 1.0

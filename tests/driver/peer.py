@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import time
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 
 from drivers.ardrone2 import at
@@ -26,6 +27,7 @@ from drivers.ardrone2.navdata import (
     demo_from_flu,
     encode_navdata,
 )
+from drivers.ardrone2.drone import Drone
 from drivers.ardrone2.settings import DriverPorts
 
 
@@ -105,6 +107,18 @@ class FakeDrone:
 
     def commands(self) -> list[tuple[float, at.AtCommand]]:
         return [(r.at, c) for r in self.received for c in r.commands]
+
+    async def datagrams(self, first: int, upto: int, timeout_s: float = 5.0) -> list[at.AtCommand]:
+        """The commands of the driver's datagrams number ``first`` .. ``upto - 1`` (its ``stats.datagrams_sent`` count).
+
+        This peer is the only receiver and loopback UDP keeps the order, so its n-th datagram is the
+        driver's n-th. Waits until they have all arrived (event-driven; ``timeout_s`` is only a deadline).
+        """
+        deadline = time.perf_counter() + timeout_s
+        while len(self.received) < upto:
+            assert time.perf_counter() < deadline, f"only {len(self.received)} of {upto} datagrams arrived"
+            await asyncio.sleep(0.005)
+        return [c for r in self.received[first:upto] for c in r.commands]
 
     # --- AT side: act on commands the way the drone does ---
 
@@ -197,3 +211,15 @@ class FakeDrone:
             await reader.read()
         finally:
             self._control_writers.remove(writer)
+
+
+async def sent_by_the_call(drone: Drone, peer: FakeDrone, call: Callable[[], Awaitable[None]]) -> list[at.AtCommand]:
+    """What ``await call()`` itself put on the wire before it returned, with no keep-alive tick in between.
+
+    "Sent at once" as a property of the code rather than of the machine's speed: a command left to the
+    next keep-alive tick is not among these, however fast or slow that tick comes.
+    """
+    before, ticks = drone.stats.datagrams_sent, drone.stats.keepalive_ticks
+    await call()
+    assert drone.stats.keepalive_ticks == ticks, "the call yielded to the keep-alive"
+    return await peer.datagrams(before, drone.stats.datagrams_sent)

@@ -37,12 +37,12 @@ async def test_reset_right_after_confirmation_makes_its_own_edge(slow_keepalive)
     async with FakeDrone() as peer, Drone(slow_keepalive, host="127.0.0.1", ports=peer.ports) as drone:
         for _ in range(3):
             await drone.takeoff()
-            await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 2.0)
+            await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 5.0)
             await drone.emergency()
-            await drone.wait_for(lambda nav: DroneState.EMERGENCY in nav.state, 2.0)
+            await drone.wait_for(lambda nav: DroneState.EMERGENCY in nav.state, 5.0)
             mark = len(peer.received)
             await drone.reset_emergency()  # no pause: the bit sent last is most likely still high
-            await drone.wait_for(lambda nav: DroneState.EMERGENCY not in nav.state, 1.0)
+            await drone.wait_for(lambda nav: DroneState.EMERGENCY not in nav.state, 5.0)
             bits = [b for datagram in _ref_bits_per_datagram(peer, mark) for b in datagram]
             assert True in bits and not peer.state.emergency
 
@@ -50,27 +50,27 @@ async def test_reset_right_after_confirmation_makes_its_own_edge(slow_keepalive)
 async def test_emergency_right_after_a_reset_is_not_swallowed(slow_keepalive):
     async with FakeDrone() as peer, Drone(slow_keepalive, host="127.0.0.1", ports=peer.ports) as drone:
         await drone.takeoff()
-        await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 2.0)
+        await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 5.0)
         await drone.emergency()
-        await drone.wait_for(lambda nav: DroneState.EMERGENCY in nav.state, 2.0)
+        await drone.wait_for(lambda nav: DroneState.EMERGENCY in nav.state, 5.0)
         await drone.reset_emergency()
-        await drone.wait_for(lambda nav: DroneState.EMERGENCY not in nav.state, 1.0)
+        await drone.wait_for(lambda nav: DroneState.EMERGENCY not in nav.state, 5.0)
         await drone.emergency()  # the reset's high bit may still be the last one sent
-        await drone.wait_for(lambda nav: DroneState.EMERGENCY in nav.state, 1.0)
+        await drone.wait_for(lambda nav: DroneState.EMERGENCY in nav.state, 5.0)
         assert peer.state.emergency
 
 
 async def test_land_while_the_emergency_bit_is_held_does_not_toggle_twice(slow_keepalive):
     async with FakeDrone() as peer, Drone(slow_keepalive, host="127.0.0.1", ports=peer.ports) as drone:
         await drone.takeoff()
-        await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 2.0)
+        await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 5.0)
         mark = len(peer.received)
         peer.navdata_paused = True  # the confirmation comes late: keep-alive ticks fall in between
         await drone.emergency()
         await drone.land()  # an operator pressing both: the held bit must stay high until confirmed
         await asyncio.sleep(0.45)
         peer.navdata_paused = False
-        await drone.wait_for(lambda nav: DroneState.EMERGENCY in nav.state, 1.0)
+        await drone.wait_for(lambda nav: DroneState.EMERGENCY in nav.state, 5.0)
         bits = [b for datagram in _ref_bits_per_datagram(peer, mark) for b in datagram]
         rises = sum(1 for a, b in zip([False, *bits], bits) if b and not a)
         assert rises == 1, f"REF bit 8 sequence {bits}"

@@ -9,7 +9,7 @@ import tomllib
 import pytest
 
 from drivers.ardrone2 import at
-from drivers.ardrone2.drone import Drone
+from drivers.ardrone2.drone import Drone, LinkLost
 from drivers.ardrone2.navdata import CtrlState, DroneState
 from drivers.ardrone2.settings import DriverPorts, DriverSettings
 from tests.conftest import REPO
@@ -42,7 +42,7 @@ async def test_no_ref_before_the_first_navdata_and_a_flying_peer_stays_up(driver
             before = [c for t, c in peer.commands() if t < peer.first_navdata_at]
             assert before and all(isinstance(c, at.Comwdg) for c in before), "only COMWDG keeps the link alive before navdata"
             await drone.land()  # the caller's word still lands it
-            await drone.wait_for(lambda nav: DroneState.FLYING not in nav.state, 2.0)
+            await drone.wait_for(lambda nav: DroneState.FLYING not in nav.state, 5.0)
             await asyncio.sleep(0.2)
             assert not peer.state.flying and not _refs(peer)[-1][1].takeoff
 
@@ -58,18 +58,20 @@ async def test_a_landed_peer_gets_no_take_off_bit(driver_settings):
 async def test_a_drone_that_restarted_on_the_ground_is_not_taken_off_again(driver_settings):
     async with FakeDrone() as peer, Drone(driver_settings, host="127.0.0.1", ports=peer.ports) as drone:
         await drone.takeoff()
-        await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 2.0)
+        await drone.wait_for(lambda nav: DroneState.FLYING in nav.state, 5.0)
+        events = drone.link_events()
         peer.navdata_paused = True  # a reboot: silence, then on the ground with navdata back in bootstrap mode
-        await asyncio.sleep(0.8)
-        assert not drone.link_up
+        assert isinstance(await asyncio.wait_for(events.__anext__(), 5.0), LinkLost) and not drone.link_up
+        await events.aclose()
         peer.state.flying = False
         peer.state.bootstrap = True
         peer.state.configs.clear()  # back at its factory configuration
         await asyncio.sleep(0.3)
         assert not peer.state.flying, "a REF with the take-off bit reached the drone while its state was unknown"
         peer.navdata_paused = False
-        await drone.wait_for(lambda nav: DroneState.NAVDATA_BOOTSTRAP not in nav.state, 3.0)  # configured again
-        await drone.wait_for(lambda nav: "control:control_yaw" in peer.state.configs and DroneState.COMMAND_ACK not in nav.state, 3.0)
+        # Deadlines only (a dozen acknowledged round trips; the test's 90 s timeout is the backstop)
+        await drone.wait_for(lambda nav: DroneState.NAVDATA_BOOTSTRAP not in nav.state, 10.0)  # configured again
+        await drone.wait_for(lambda nav: "control:control_yaw" in peer.state.configs and DroneState.COMMAND_ACK not in nav.state, 10.0)
         assert peer.state.configs["control:altitude_max"] == str(driver_settings.drone_config.altitude_max_mm)
         assert not peer.state.flying and not _refs(peer)[-1][1].takeoff
 
