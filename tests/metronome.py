@@ -22,7 +22,7 @@ class Metronome:
 
     def __init__(self, period_s: float) -> None:
         self.period_s = period_s
-        self.wakes: list[float] = []  # time.perf_counter() of every wake-up
+        self.wakes: list[float] = []  # time.perf_counter() of every wake-up (CLOCK_MONOTONIC, as loop.time() and time.monotonic())
         self._task: asyncio.Task | None = None
 
     async def __aenter__(self) -> "Metronome":
@@ -47,5 +47,9 @@ class Metronome:
     @property
     def stall_s(self) -> float:
         """The longest the loop kept this beat waiting beyond its period (0 on an idle machine, give or take a ms)."""
-        gaps = [b - a for a, b in zip(self.wakes, self.wakes[1:])]
+        return self.stall_between(float("-inf"), float("inf"))
+
+    def stall_between(self, start: float, end: float) -> float:
+        """As :attr:`stall_s`, over the gaps that overlap ``start`` .. ``end``."""
+        gaps = [b - a for a, b in zip(self.wakes, self.wakes[1:]) if b >= start and a <= end]
         return max(0.0, max(gaps, default=0.0) - self.period_s)
