@@ -8,6 +8,14 @@ running beside it: a plain ``await asyncio.sleep(period)`` loop recording
 when it woke. Its count is the number of ticks a naive timer achieved, its
 longest gap minus the period is the loop's worst stall in the window; the
 absolute figures on an idle machine are the benchmarks' job.
+
+Each beat also reads the loop thread's scheduler accounting (Linux
+``/proc/thread-self/schedstat``: time run, time spent runnable but waiting
+for a core). Of a late beat's delay, the part not spent waiting for a core
+is the loop's own doing (a callback running long, a call that blocked):
+:attr:`own_stall_s` is a lower bound on it that other processes' load can
+only lower, never raise, so "the loop never held itself up for long" can be
+asserted on any machine.
 """
 
 from __future__ import annotations
@@ -15,23 +23,39 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
+from pathlib import Path
+
+SCHEDSTAT = Path("/proc/thread-self/schedstat")
+
+
+def _runqueue_wait_s() -> float:
+    """Seconds this thread has spent runnable but not running (0 where the kernel does not say)."""
+    try:
+        return int(SCHEDSTAT.read_text().split()[1]) * 1e-9
+    except (OSError, IndexError, ValueError):
+        return 0.0
 
 
 class Metronome:
-    """``async with Metronome(0.01) as beat:`` … then ``beat.ticks_between(a, b)``, ``beat.stall_s``."""
+    """``async with Metronome(0.01) as beat:`` … then ``beat.ticks_between(a, b)``, ``beat.stall_s``, ``beat.own_stall_s``."""
 
     def __init__(self, period_s: float) -> None:
         self.period_s = period_s
         self.wakes: list[float] = []  # time.perf_counter() of every wake-up (CLOCK_MONOTONIC, as loop.time() and time.monotonic())
+        self.waits: list[float] = []  # the loop thread's run-queue wait at each wake-up, s
         self._task: asyncio.Task | None = None
+
+    def _mark(self) -> None:
+        self.wakes.append(time.perf_counter())
+        self.waits.append(_runqueue_wait_s())
 
     async def __aenter__(self) -> "Metronome":
         async def beat() -> None:
             while True:
                 await asyncio.sleep(self.period_s)
-                self.wakes.append(time.perf_counter())
+                self._mark()
 
-        self.wakes.append(time.perf_counter())
+        self._mark()
         self._task = asyncio.create_task(beat())
         return self
 
@@ -44,6 +68,14 @@ class Metronome:
     def ticks_between(self, start: float, end: float) -> int:
         return sum(1 for t in self.wakes if start <= t <= end)
 
+    def _gaps(self, start: float, end: float) -> list[tuple[float, float]]:
+        """(wall gap, run-queue wait in it) of the gaps that overlap ``start`` .. ``end``."""
+        return [
+            (self.wakes[i + 1] - self.wakes[i], self.waits[i + 1] - self.waits[i])
+            for i in range(len(self.wakes) - 1)
+            if self.wakes[i + 1] >= start and self.wakes[i] <= end
+        ]
+
     @property
     def stall_s(self) -> float:
         """The longest the loop kept this beat waiting beyond its period (0 on an idle machine, give or take a ms)."""
@@ -51,5 +83,12 @@ class Metronome:
 
     def stall_between(self, start: float, end: float) -> float:
         """As :attr:`stall_s`, over the gaps that overlap ``start`` .. ``end``."""
-        gaps = [b - a for a, b in zip(self.wakes, self.wakes[1:]) if b >= start and a <= end]
-        return max(0.0, max(gaps, default=0.0) - self.period_s)
+        return max((max(0.0, wall - self.period_s) for wall, _ in self._gaps(start, end)), default=0.0)
+
+    @property
+    def own_stall_s(self) -> float:
+        """The longest beat delay not spent waiting for a core: the loop's own stall, as a lower bound."""
+        return self.own_stall_between(float("-inf"), float("inf"))
+
+    def own_stall_between(self, start: float, end: float) -> float:
+        return max((max(0.0, wall - waited - self.period_s) for wall, waited in self._gaps(start, end)), default=0.0)

@@ -14,6 +14,7 @@ import asyncio
 import json
 import statistics
 import time
+from collections.abc import Callable
 from typing import Any
 
 from daemon.bench.web_clients import TickTimes, count_mjpeg_frames, p99, stalled_mjpeg_client, stalled_websocket_client
@@ -59,7 +60,9 @@ async def _rest_latency(port: int, requests: int) -> dict[str, float]:
     return {"p50_ms": round(statistics.median(times), 3), "p99_ms": round(p99(times), 3)}
 
 
-async def measure_console(settings: Settings, *, windows: int = 3, window_s: float = 2.5, requests: int = 200, config_path: str | None = None) -> dict[str, Any]:
+async def measure_console(settings: Settings, *, windows: int = 3, window_s: float = 2.5, requests: int = 200, config_path: str | None = None,
+                          on_windows: Callable[[list[tuple[float, float, float]]], None] | None = None) -> dict[str, Any]:
+    """The figures below; ``on_windows`` gets each (quiet start, stalled start, stalled end) in perf_counter s."""
     from daemon.runtime import FlightDaemon, LinkTarget
     from daemon.sim_process import SimulatorProcess
     from web.app import create_app
@@ -83,11 +86,12 @@ async def measure_console(settings: Settings, *, windows: int = 3, window_s: flo
                     raise HelideckError("bench web: no video from the daemon within 20 s")
                 rest = await _rest_latency(port, requests)
                 telemetry_hz = await _telemetry_rate(port, 3.0)
+                published_hz = daemon.rates["telemetry"].rate(daemon.now())  # the publisher's last 2 s of those 3
                 hub = app.state.console.video
                 published = hub.published
                 viewer = asyncio.create_task(count_mjpeg_frames(port, windows * 2 * window_s))
                 started = time.perf_counter()
-                quiet, stall = [], []
+                quiet, stall, spans = [], [], []
                 cpu_quiet = cpu_stall = 0.0  # the event-loop thread's own CPU time
                 for _ in range(windows):
                     t0, c0 = time.perf_counter(), time.thread_time()
@@ -104,6 +108,7 @@ async def measure_console(settings: Settings, *, windows: int = 3, window_s: flo
                     stall.append(ticks.delays_ms(t1, t2, period))
                     cpu_quiet += c1 - c0
                     cpu_stall += c2 - c1
+                    spans.append((t0, t1, t2))
                 frames = await viewer
                 elapsed = time.perf_counter() - started
                 made = hub.published - published
@@ -115,10 +120,13 @@ async def measure_console(settings: Settings, *, windows: int = 3, window_s: flo
                     await server
                 except asyncio.CancelledError:
                     pass
+    if on_windows is not None:
+        on_windows(spans)
     best_quiet, best_stall = min(quiet, key=p99), min(stall, key=p99)
     return {
         "rest_state_latency": rest,
         "telemetry_hz": round(telemetry_hz, 2),
+        "telemetry_published_hz": round(published_hz, 2),
         "video_fps_to_viewer": round(frames / elapsed, 2),
         "video_fps_made_by_daemon": round(made / elapsed, 2),
         "control_hz": settings.control.rate_hz,
@@ -126,6 +134,7 @@ async def measure_console(settings: Settings, *, windows: int = 3, window_s: flo
         "control_tick_delay_7_stalled_clients": _summary(best_stall),
         "added_p99_ms": round(p99(best_stall) - p99(best_quiet), 3),
         "ticks_per_stalled_window": min(len(w) for w in stall),
+        "ticks_per_quiet_window": min(len(w) for w in quiet),
         "window_p99_ms": {"quiet": [round(p99(w), 2) for w in quiet], "stalled": [round(p99(w), 2) for w in stall]},
         "loop_thread_cpu_percent": {"quiet": round(100 * cpu_quiet / (windows * window_s), 2), "stalled": round(100 * cpu_stall / (windows * window_s), 2)},
     }

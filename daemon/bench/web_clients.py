@@ -11,9 +11,7 @@ import asyncio
 import base64
 import os
 import socket
-import statistics
 import time
-from dataclasses import dataclass
 
 
 def _tiny_buffer_socket(port: int) -> socket.socket:
@@ -39,27 +37,6 @@ def stalled_websocket_client(port: int, path: str = "/api/telemetry") -> socket.
         ).encode()
     )
     return sock
-
-
-@dataclass
-class TickStats:
-    ticks: int
-    p50_ms: float
-    p99_ms: float
-    max_ms: float
-
-
-async def tick_lateness(duration_s: float, period_s: float = 0.01) -> TickStats:
-    """Run a fixed-rate loop like the control loop and record how late each tick wakes up."""
-    late: list[float] = []
-    next_time = time.perf_counter() + period_s
-    end = time.perf_counter() + duration_s
-    while next_time < end:
-        await asyncio.sleep(max(0.0, next_time - time.perf_counter()))
-        late.append(max(0.0, time.perf_counter() - next_time))
-        next_time += period_s
-    late.sort()
-    return TickStats(len(late), 1e3 * statistics.median(late), 1e3 * late[int(0.99 * (len(late) - 1))], 1e3 * late[-1])
 
 
 async def count_mjpeg_frames(port: int, seconds: float) -> int:

@@ -35,6 +35,7 @@ def test_bad_arguments_are_one_line_errors() -> None:
         assert "Traceback" not in result.stderr
 
 
+@pytest.mark.realtime
 def test_sigterm_while_flying_lands_first_and_closes_the_recording(tmp_path) -> None:
     scenario = tmp_path / "hover.toml"
     scenario.write_text('name = "cli-hover"\n[start]\nposition = [0.0, 0.0, 1.2]\nflying = true\n')

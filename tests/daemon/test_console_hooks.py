@@ -25,7 +25,7 @@ import pytest
 from daemon.settings import load_settings
 from tests.conftest import REPO
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(120)]
 
 
 def _console_url(process: subprocess.Popen, timeout_s: float) -> str:

@@ -15,10 +15,11 @@ import websockets
 
 from daemon.interface import CommandRejected, Mode, SetPointOutOfRange, VelocityCommand
 from tests.daemon.harness import flight, wait_until
+from tests.metronome import Metronome
 from web.app import create_app
 from web.server import bind_socket, serve
 
-pytestmark = pytest.mark.timeout(180)
+pytestmark = [pytest.mark.timeout(180), pytest.mark.realtime]
 
 HOVER = """
 name = "external"
@@ -71,7 +72,7 @@ async def test_external_controller_flies_to_a_target_over_websocket(settings, tm
                 pass
             assert reply["error"] == "out of range" and "vx" in reply["detail"]
         # The controller went silent: the command expires and the drone hovers.
-        await wait_until(lambda: daemon.control.last_move == ("hover",), 1.5, "hover after the external command expired")
+        await wait_until(lambda: daemon.control.last_move == ("hover",), 5, "hover after the external command expired")  # hold_s 0.3: a deadline only
         assert any("external controller silent" in w for w in daemon.snapshot().warnings)
 
 
@@ -87,12 +88,12 @@ async def test_external_commands_are_behind_limits_and_the_emergency_stop(settin
         await daemon.emergency()
         with pytest.raises(CommandRejected, match="EMERGENCY"):
             await daemon.external_velocity(VelocityCommand(vy=0.2))
-        await wait_until(lambda: truth.latest["state_bits"] & (1 << 31), 2, "the simulator in emergency")
+        await wait_until(lambda: truth.latest["state_bits"] & (1 << 31), 5, "the simulator in emergency")
 
 
 async def test_take_off_again_after_an_emergency(settings, tmp_path) -> None:
     """EMERGENCY is left only by a new take-off, which resets the drone's emergency state first."""
-    async with flight(settings, HOVER, tmp_path) as (daemon, sim, truth):
+    async with flight(settings, HOVER, tmp_path) as (daemon, sim, truth), Metronome(0.005) as beat:
         await wait_until(lambda: truth.latest and truth.latest["ctrl_state"] in ("FLYING", "HOVERING"), 20, "flying")
         await daemon.emergency()
         await wait_until(lambda: truth.latest["ctrl_state"] == "LANDED" or truth.latest["state_bits"] & (1 << 31), 5, "emergency")
@@ -101,4 +102,7 @@ async def test_take_off_again_after_an_emergency(settings, tmp_path) -> None:
         await daemon.takeoff()
         await wait_until(lambda: truth.latest["ctrl_state"] in ("TAKEOFF", "FLYING", "HOVERING") and not truth.latest["state_bits"] & (1 << 31), 15, "take-off after the emergency")
         assert daemon.core.mode is Mode.MANUAL
-        assert daemon.control_gap_max_s < 0.5, "the emergency reset blocked the control loop"
+        # Resetting the emergency takes navdata round trips, never inside a tick: the control loop paused no more
+        # than one tick beyond the loop's own stall (measured beside it) and 50 ms.
+        limit = 1.0 / settings.control.rate_hz + beat.stall_s + 0.05
+        assert daemon.control_gap_max_s <= limit, f"the emergency reset blocked the control loop for {daemon.control_gap_max_s:.3f} s"

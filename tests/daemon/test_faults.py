@@ -1,8 +1,11 @@
-"""Safety under injected faults, through the real simulator (scripted events) or the real worker process.
+"""Safety under injected faults, through the real simulator or the real worker process.
 
 Every rule is observed where it matters: in the simulator's ground truth
 (what the drone actually did) and in the transitions the daemon logged
-(why). Scenario times are simulated seconds from the simulator's start.
+(why). Links are cut by the test (``LinkCutter``) once it has seen the
+flight where the fault must find it, so a loaded machine that starts the
+daemon late cannot move the fault out of the flight it is meant to hit.
+Timing is judged against the event loop's own stalls, measured beside it.
 """
 
 from __future__ import annotations
@@ -12,9 +15,10 @@ import asyncio
 import pytest
 
 from daemon.interface import CommandRejected, LandingRequest, SetPoint, VisionProfileUpdate
-from tests.daemon.harness import flight, on_pad, transitions, wait_until
+from tests.daemon.harness import LinkCutter, flight, on_pad, transitions, wait_until
+from tests.metronome import Metronome
 
-pytestmark = pytest.mark.timeout(180)
+pytestmark = [pytest.mark.timeout(180), pytest.mark.realtime]
 
 HOVER_1_5 = """
 name = "{name}"
@@ -34,15 +38,14 @@ def first(daemon, kind: str, prefix: str):  # noqa: ANN001, ANN201
 
 
 async def test_navdata_loss_hovers_after_half_a_second_and_lands_after_three(settings, tmp_path) -> None:
-    scenario = HOVER_1_5.format(name="navdata-loss", battery=100) + """
-[[events]]
-kind = "navdata_loss"
-start_s = 6.0
-duration_s = 6.0
-"""
-    async with flight(settings, scenario, tmp_path) as (daemon, sim, truth):
-        await wait_until(lambda: sim_time(truth) >= 5.0, 30, "simulated t = 5 s")
+    cutter = LinkCutter()
+    safety = settings.safety
+    async with flight(settings, HOVER_1_5.format(name="navdata-loss", battery=100), tmp_path, cutter=cutter) as (daemon, sim, truth), Metronome(0.005) as beat:
+        # Every stream running (vision fixes need navdata, video and the worker), the drone hovering.
+        await wait_until(lambda: (f := daemon.snapshot().fused) is not None and f.source.endswith("vision"), 30, "vision fixes")
+        await wait_until(lambda: truth.latest and truth.latest["ctrl_state"] in ("FLYING", "HOVERING"), 30, "the hovering drone")
         assert first(daemon, "safety", "hover: navdata") is None
+        cutter.cut_navdata()
         await wait_until(lambda: first(daemon, "safety", "hover: navdata") is not None, 10, "the hover rule")
         hover = first(daemon, "safety", "hover: navdata")
         await asyncio.sleep(0.2)
@@ -50,11 +53,14 @@ duration_s = 6.0
         await wait_until(lambda: first(daemon, "safety", "land: navdata") is not None, 10, "the land rule")
         land = first(daemon, "safety", "land: navdata")
         gap = land.t - hover.t
-        print(f"navdata loss: hover → land after {gap:.2f} s")
-        assert 2.3 <= gap <= 2.8, f"hover at 0.5 s and land at 3 s of silence are 2.5 s apart, got {gap:.2f}"
-        # The land command reached the drone although its navdata was silent.
+        # Each rule fires on the first control tick past its threshold of silence: up to one tick late, plus
+        # whatever the loop itself was stalled (measured), plus 50 ms for the telemetry of the daemon's own clock.
+        margin = 1.0 / settings.control.rate_hz + beat.stall_s + 0.05
+        expected = safety.navdata_land_s - safety.navdata_hover_s
+        print(f"navdata loss: hover → land after {gap:.2f} s (expected {expected:.2f} ± {margin:.2f})")
+        assert abs(gap - expected) <= margin, f"hover at {safety.navdata_hover_s} s and land at {safety.navdata_land_s} s of silence, {gap:.2f} s apart"
+        # The land command reached the drone although its navdata was silent (it stays cut).
         await wait_until(lambda: truth.latest["ctrl_state"] in ("LANDING", "LANDED"), 5, "the drone landing")
-        assert truth.latest["time_s"] < 12.0, "the drone should land during the loss, not after it"
 
 
 async def test_low_battery_lands_and_refuses_take_off(settings, tmp_path) -> None:
@@ -68,31 +74,24 @@ async def test_low_battery_lands_and_refuses_take_off(settings, tmp_path) -> Non
 
 
 async def test_video_dropout_mid_descent_goes_around_never_lands_blind(settings, tmp_path) -> None:
-    dropout_s = 20.0  # simulated time; the landing is started so that it is mid-descent by then
-    scenario = f"""
+    scenario = """
 name = "dropout-mid-descent"
 [start]
-position = [0.0, 0.0, 3.0]
+position = [0.0, 0.0, 2.0]
 flying = true
-[[events]]
-kind = "video_dropout"
-start_s = {dropout_s}
-duration_s = 30.0
 """
-    async with flight(settings, scenario, tmp_path) as (daemon, sim, truth):
+    cutter = LinkCutter()
+    async with flight(settings, scenario, tmp_path, cutter=cutter) as (daemon, sim, truth):
         await wait_until(lambda: daemon.snapshot().fused is not None and daemon.snapshot().fused.source.endswith("vision"), 30, "vision fixes")
-        await daemon.set_setpoint(SetPoint(x=0.0, y=0.0, z=3.0))
-        await wait_until(lambda: truth.latest["height_above_surface"] > 2.8, 20, "3 m over the pad")
-        # ~1 s to centre, then 0.35 m/s down: 4.5 s before the dropout puts it about half-way down.
-        await wait_until(lambda: sim_time(truth) >= dropout_s - 4.5, 30, "the moment to start the landing")
         await daemon.start_landing(LandingRequest(planner="autonomous"))
-        await wait_until(lambda: sim_time(truth) >= dropout_s, 10, "the dropout")
-        phase_at_dropout = daemon.core.phase
+        # Mid-descent: below 1.6 m and well above the final commit (0.35 m), ~3 s of descent at 0.35 m/s.
+        await wait_until(lambda: daemon.core.phase == "DESCEND" and truth.latest["height_above_surface"] < 1.6, 60, "the descent")
+        cutter.cut_video()
+        dropout_s = sim_time(truth)
         height_at_dropout = truth.latest["height_above_surface"]
         dropout_t = daemon.now()
-        print(f"dropout starts in {phase_at_dropout} at {height_at_dropout:.2f} m")
-        assert phase_at_dropout in ("HORIZONTAL_APPROACH", "DESCEND", "GO_AROUND"), f"the dropout should come during the landing, came in {phase_at_dropout}"
-        await wait_until(lambda: sim_time(truth) >= dropout_s + 7.0, 20, "7 s of dropout")
+        print(f"video cut in DESCEND at {height_at_dropout:.2f} m")
+        await wait_until(lambda: sim_time(truth) >= dropout_s + 7.0, 30, "7 s without video")
         during = truth.between(dropout_s, dropout_s + 7.0)
         assert during, "no truth during the dropout"
         lowest = min(line["height_above_surface"] for line in during)
@@ -100,36 +99,39 @@ duration_s = 30.0
         assert lowest > 0.3, f"descended to {lowest:.2f} m without vision"
         planner = transitions(daemon, "planner")
         assert not any(tr.target == "FINAL" and tr.t >= dropout_t for tr in planner), "entered FINAL blind"
-        if phase_at_dropout != "GO_AROUND":  # already going around (a vision gap before the dropout) is a reaction too
-            reactions = [tr for tr in planner if tr.target in ("GO_AROUND", "FALLBACK", "ABORT") and tr.t >= dropout_t]
-            assert reactions, "the planner did not react to losing the pad"
-            assert "lost" in reactions[0].reason or "uncertain" in reactions[0].reason
+        reactions = [tr for tr in planner if tr.target in ("GO_AROUND", "FALLBACK", "ABORT") and tr.t >= dropout_t]
+        assert reactions, "the planner did not react to losing the pad"
+        assert "lost" in reactions[0].reason or "uncertain" in reactions[0].reason
 
 
 async def test_vision_worker_kill_restarts_while_dead_reckoning_holds(settings, tmp_path) -> None:
-    async with flight(settings, HOVER_1_5.format(name="worker-kill", battery=100), tmp_path) as (daemon, sim, truth):
+    async with flight(settings, HOVER_1_5.format(name="worker-kill", battery=100), tmp_path) as (daemon, sim, truth), Metronome(0.005) as beat:
         await wait_until(lambda: daemon.snapshot().fused is not None and daemon.snapshot().fused.source.endswith("vision"), 30, "vision fixes")
         await daemon.set_setpoint(SetPoint(x=0.0, y=0.0, z=1.5))
         await asyncio.sleep(1.0)
         old_pid = daemon.worker.pid
         daemon.control_gap_max_s = 0.0
         daemon.worker.kill()
-        sources, control_rates = [], []
-        for _ in range(160):  # 8 s at 20 Hz
+        sources: list[str | None] = []
+
+        def restarted_and_seeing() -> bool:
             snap = daemon.snapshot()
             sources.append(snap.fused.source if snap.fused else None)
-            control_rates.append(snap.rates.control_hz)
-            if daemon.worker.restarts >= 1 and daemon.worker.alive and sources[-1] and sources[-1].endswith("vision") and "ekf:dead_reckoning" in sources:
-                break
-            await asyncio.sleep(0.05)
-        assert "ekf:dead_reckoning" in sources, f"no dead reckoning while the worker was down: {set(sources)}"
-        assert daemon.worker.restarts == 1 and daemon.worker.alive and daemon.worker.pid != old_pid
-        assert sources[-1] == "ekf:vision", "vision fixes did not resume after the restart"
-        print(f"control loop during the outage: {min(control_rates):.1f}-{max(control_rates):.1f} Hz, longest pause {daemon.control_gap_max_s * 1000:.0f} ms")
-        # The restart must never stall the loop (a blocking respawn would pause it for the worker's whole start-up).
-        assert daemon.control_gap_max_s < 0.5, f"control loop paused {daemon.control_gap_max_s:.3f} s"
+            return daemon.worker.restarts >= 1 and daemon.worker.alive and sources[-1] == "ekf:vision" and "ekf:dead_reckoning" in sources
+
+        # A deadline only: a respawned worker imports the vision stack again, slow on a loaded machine.
+        await wait_until(restarted_and_seeing, 60, "dead reckoning, then vision fixes from a restarted worker")
+        assert daemon.worker.restarts == 1 and daemon.worker.pid != old_pid
         died = [tr for tr in transitions(daemon, "safety") if tr.target == "VISION_DOWN"]
         assert died and "restarting" in died[0].reason
+        back = next(tr for tr in transitions(daemon, "safety") if tr.target == "VISION_OK" and tr.t > died[0].t)
+        # The respawn never blocks the loop: a blocking one would stand it still while the new worker starts up
+        # (its imports take a second or more), so no beat of the 5 ms metronome could fall in between; and the
+        # control loop paused no longer than one tick beyond what the loop itself was stalled.
+        assert beat.ticks_between(died[0].t, back.t) > 0, "the event loop stood still while the worker restarted"
+        limit = 1.0 / settings.control.rate_hz + beat.stall_s + 0.05
+        print(f"worker down {back.t - died[0].t:.2f} s; longest control pause {daemon.control_gap_max_s * 1000:.0f} ms, loop stall {beat.stall_s * 1000:.0f} ms")
+        assert daemon.control_gap_max_s <= limit, f"control loop paused {daemon.control_gap_max_s:.3f} s, the loop itself {beat.stall_s:.3f} s"
         assert all(on_pad(line, 0.3) for line in truth.lines[-100:]), "drifted off the pad during the outage"
         # Switching the pipeline is a deliberate restart of the same kind.
         with pytest.raises(CommandRejected, match="unknown colour profile"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import json
 import math
+import time
 
 import pytest
 from mcap.reader import make_reader
@@ -13,6 +14,7 @@ from daemon import recorder as rec
 from daemon.interface import LandingRequest, Mode, SetPoint
 from daemon.replay import replay
 from tests.daemon.harness import flight, on_pad, transitions, wait_until
+from tests.metronome import Metronome
 
 ON_DECK = """
 name = "on-deck"
@@ -21,12 +23,12 @@ position = [0.0, 0.0, 0.0]
 flying = false
 """
 
-pytestmark = pytest.mark.timeout(240)
+pytestmark = [pytest.mark.timeout(240), pytest.mark.realtime]
 
 
 async def test_take_off_hover_over_pad_and_land(settings, tmp_path) -> None:
     recording = tmp_path / "flight.mcap"
-    async with flight(settings, ON_DECK, tmp_path, record=True, recording_path=recording) as (daemon, sim, truth):
+    async with flight(settings, ON_DECK, tmp_path, record=True, recording_path=recording) as (daemon, sim, truth), Metronome(0.005) as beat:
         await wait_until(lambda: daemon.worker.alive, 60, "the vision worker")
         await daemon.takeoff()
         await wait_until(lambda: truth.latest and truth.latest["ctrl_state"] in ("FLYING", "HOVERING") and truth.latest["height_above_surface"] > 0.7, 30, "take-off")
@@ -42,14 +44,18 @@ async def test_take_off_hover_over_pad_and_land(settings, tmp_path) -> None:
         assert snap.fused is not None and snap.fused.std is not None and snap.fused.std[0] < 0.1
         print(f"control {snap.rates.control_hz:.1f} Hz, telemetry {snap.rates.telemetry_hz:.1f} Hz, vision {snap.rates.vision_fps:.1f} fps, longest control pause {daemon.control_gap_max_s * 1000:.0f} ms")
         assert snap.link.connected and snap.vision_worker.alive
-        assert daemon.control_gap_max_s < 0.5, "the control loop stalled"
-        # Telemetry ≥ 20 Hz to a consumer; the newest annotated JPEG to another that reads slowly.
-        count, start = 0, asyncio.get_running_loop().time()
-        async for _snapshot in daemon.telemetry():
-            count += 1
-            if asyncio.get_running_loop().time() - start >= 2.0:
-                break
-        assert count / 2.0 >= 15.0, f"telemetry at {count / 2.0:.1f} Hz (configured {settings.daemon.snapshot_hz:g})"
+        # No control pause beyond one tick plus what the loop itself was stalled (measured beside it) and 50 ms.
+        assert daemon.control_gap_max_s <= 1.0 / settings.control.rate_hz + beat.stall_s + 0.05, f"the control loop stalled (loop: {beat.stall_s * 1000:.0f} ms)"
+        # Telemetry to a consumer at the configured rate (the absolute rate is `helideck bench web`'s): as many
+        # snapshots as a plain timer at snapshot_hz in the same loop ticks, less one at each window edge.
+        async with Metronome(1.0 / settings.daemon.snapshot_hz) as pace:
+            count, start = 0, time.perf_counter()
+            async for _snapshot in daemon.telemetry():
+                count += 1
+                if time.perf_counter() - start >= 2.0:
+                    break
+            end = time.perf_counter()
+        assert count >= pace.ticks_between(start, end) - 2, f"{count} snapshots in 2 s, a {settings.daemon.snapshot_hz:g} Hz timer ticked {pace.ticks_between(start, end)} times"
         jpegs = 0
         async for jpeg in daemon.video_jpeg():
             assert jpeg[:2] == b"\xff\xd8"

@@ -23,7 +23,7 @@ from daemon.gamepad import (
 from daemon.bench.virtual_pad import SDL, VirtualPad
 from tests.conftest import shipped_settings
 
-pytestmark = pytest.mark.skipif(SDL is None, reason="SDL without virtual joysticks")
+pytestmark = [pytest.mark.realtime, pytest.mark.skipif(SDL is None, reason="SDL without virtual joysticks")]
 GAMEPAD = shipped_settings().gamepad
 
 

@@ -15,6 +15,8 @@ from tests.daemon.pipelines import green_disc_frame, make_centroid, make_exit_on
 WORKER = shipped_settings().daemon.vision_worker
 SETTINGS = WORKER.model_copy(update={"max_width": 640, "max_height": 360, "restart_delay_s": 0.05})
 
+pytestmark = pytest.mark.realtime
+
 
 async def next_output(worker: VisionWorker, timeout: float = 10.0) -> VisionOutput:
     async def first() -> VisionOutput:

@@ -8,7 +8,7 @@ from drivers.ardrone2.drone import Drone
 from drivers.ardrone2.navdata import CtrlState, DroneState
 from drivers.ardrone2.settings import DriverPorts
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(120)]
 
 
 async def test_handshake_config_takeoff_video_and_emergency_with_the_simulator(settings):

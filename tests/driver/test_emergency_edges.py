@@ -20,7 +20,7 @@ from drivers.ardrone2.settings import DriverSettings
 from tests.conftest import REPO
 from tests.driver.peer import FakeDrone
 
-pytestmark = pytest.mark.timeout(60)
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(60)]
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from drivers.ardrone2.settings import DriverPorts, DriverSettings
 from tests.conftest import REPO
 from tests.driver.peer import FakeDrone
 
-pytestmark = pytest.mark.timeout(90)
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(90)]
 
 
 @pytest.fixture(scope="module")

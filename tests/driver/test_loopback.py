@@ -18,7 +18,7 @@ from tests.conftest import REPO
 from tests.driver.peer import FakeDrone, sent_by_the_call
 from tests.metronome import Metronome
 
-pytestmark = pytest.mark.timeout(60)
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(60)]
 
 
 @pytest.fixture(scope="module")

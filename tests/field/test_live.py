@@ -18,7 +18,7 @@ import pytest_asyncio
 from daemon.field.config_edit import write_table
 from tests.conftest import REPO
 
-pytestmark = [pytest.mark.timeout(180)]
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(180)]
 MODULE = {"loop_scope": "module"}
 
 

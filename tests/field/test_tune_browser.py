@@ -20,7 +20,7 @@ from tests.conftest import REPO
 from tests.field.scenes import HOVER_POSES, haze, pixel_of, render_pose
 from tests.web.double import DaemonDouble
 
-pytestmark = [pytest.mark.browser, pytest.mark.timeout(120)]
+pytestmark = [pytest.mark.realtime, pytest.mark.browser, pytest.mark.timeout(120)]
 
 CHROMIUM_ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 import json
 import subprocess
 import sys
@@ -9,6 +11,8 @@ import time
 
 from tests.conftest import REPO
 from tests.sim.foreign import REF_TAKEOFF, ForeignClient
+
+pytestmark = pytest.mark.realtime
 
 HELIDECK = [sys.executable, "-m", "daemon.cli"]
 

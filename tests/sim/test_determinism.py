@@ -7,6 +7,8 @@ import socket
 import struct
 import time
 
+import pytest
+
 
 from drivers.simulator.simulation import Simulation
 from tests.sim.conftest import served
@@ -111,6 +113,7 @@ def _frames(stream: bytes) -> list[tuple[int, int, bytes]]:
     return out
 
 
+@pytest.mark.realtime
 def test_fast_mode_is_lock_step_and_byte_identical(settings):
     nav_a, video_a, speed_a = fast_session(settings, seed=5)
     nav_b, video_b, _ = fast_session(settings, seed=5)

@@ -13,7 +13,7 @@ from drivers.ardrone2.settings import DriverPorts
 from drivers.simulator.server import SimServer
 from tests.sim.conftest import FREE_PORTS
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(120)]
 
 
 async def test_driver_handshakes_flies_streams_and_recovers_from_emergency(settings):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 import socket
 import struct
 import time
@@ -13,6 +15,8 @@ import numpy as np
 from tests.sim.foreign import BIT_BOOTSTRAP, BIT_EMERGENCY, BIT_FLYING, BIT_NAVDATA_DEMO, REF_EMERGENCY, REF_LAND, REF_TAKEOFF, ForeignClient
 
 HOVERING, FLYING, LANDED = 4, 3, 2
+
+pytestmark = pytest.mark.realtime
 
 
 def read_pave(sock: socket.socket, seconds: float, client: ForeignClient) -> list[np.ndarray]:

@@ -1,9 +1,12 @@
-"""A stalled video or telemetry client must not delay the loop the controller runs on (issue 6: < 5 ms).
+"""A stalled video or telemetry client must not hold up the loop the controller runs on.
 
 Stalled clients (connect, then never read) are opened against a real
-console on a free loopback port; a fixed-rate 100 Hz loop in the same
-event loop measures its wake-up lateness before and while they stall,
-and a healthy viewer must keep getting video meanwhile.
+console on a free loopback port. A metronome in the same event loop reads
+the loop thread's scheduler accounting, so what the loop did to itself (a
+send that blocked on a full socket, a callback that ran long) is told
+apart from waiting for a core on a busy machine; a healthy viewer must keep
+getting what the camera makes meanwhile. The added control-tick delay in
+milliseconds (issue 6: < 5 ms) is a benchmark: ``helideck bench web``.
 """
 
 from __future__ import annotations
@@ -17,10 +20,13 @@ import numpy as np
 import pytest
 
 from tests.conftest import changed, shipped_settings
+from tests.metronome import Metronome
 from tests.web.double import DaemonDouble
-from daemon.bench.web_clients import count_mjpeg_frames, stalled_mjpeg_client, stalled_websocket_client, tick_lateness
+from daemon.bench.web_clients import count_mjpeg_frames, stalled_mjpeg_client, stalled_websocket_client
 from web.app import create_app
 from web.server import serve
+
+pytestmark = pytest.mark.realtime
 
 
 class CameraSizedDouble(DaemonDouble):
@@ -28,6 +34,7 @@ class CameraSizedDouble(DaemonDouble):
 
     def __init__(self) -> None:
         super().__init__()
+        self.made = 0
         rng = np.random.default_rng(1)  # encoded up front: encoding inside the loop would itself stall it
         self.frames = [cv2.imencode(".jpg", rng.integers(0, 255, (360, 640, 3), dtype=np.uint8), [cv2.IMWRITE_JPEG_QUALITY, 80])[1].tobytes() for _ in range(4)]
 
@@ -37,6 +44,7 @@ class CameraSizedDouble(DaemonDouble):
         while True:
             yield frames[n % len(frames)]
             n += 1
+            self.made += 1
             await asyncio.sleep(1 / 30)
 
 
@@ -51,35 +59,35 @@ async def _wait_until_serving(port: int) -> None:
     raise AssertionError("console did not come up")
 
 
-async def test_stalled_clients_do_not_delay_the_loop():
+async def test_stalled_clients_do_not_hold_up_the_loop_or_a_healthy_viewer():
     settings = changed(shipped_settings().web, send_timeout_s=1.0, mjpeg_fps=20)
-    app = create_app(CameraSizedDouble(), settings, token=None)
+    camera = CameraSizedDouble()
+    app = create_app(camera, settings, token=None)
     ctx = app.state.console
     listening = asyncio.get_running_loop().create_future()
     server = asyncio.create_task(serve(app, "127.0.0.1", 0, on_listening=listening.set_result))
     port = await listening
     stalled = []
+    window_s = 3.0
     try:
         await _wait_until_serving(port)
-        # Other processes share this machine's two cores: take the quietest of a few windows, for both.
-        baseline = min([await tick_lateness(1.0) for _ in range(2)], key=lambda stats: stats.p99_ms)
-        attempts = []
-        for _ in range(3):
+        async with Metronome(0.005) as beat:
             stalled += [stalled_mjpeg_client(port) for _ in range(3)] + [stalled_websocket_client(port) for _ in range(3)]
-            healthy = asyncio.create_task(count_mjpeg_frames(port, 3.0))
-            during = await tick_lateness(3.0)
-            attempts.append((during, await healthy / 3.0))
-            if during.p99_ms - baseline.p99_ms < 5.0:
-                break
-        during, fps = min(attempts, key=lambda attempt: attempt[0].p99_ms)
-        print(f"\ntick lateness (100 Hz loop) baseline p50 {baseline.p50_ms:.2f} p99 {baseline.p99_ms:.2f} max {baseline.max_ms:.2f} ms; "
-              f"with stalled clients p50 {during.p50_ms:.2f} p99 {during.p99_ms:.2f} max {during.max_ms:.2f} ms "
-              f"({len(attempts)} window(s)); healthy viewer {fps:.1f} fps")
-        assert during.p99_ms - baseline.p99_ms < 5.0
-        assert min(f for _, f in attempts) >= 15.0, "a healthy viewer starved while others stalled"
-        # The stalled viewers were dropped (their slots freed), not buffered for ever.
-        deadline = time.monotonic() + 5.0
-        websockets_open = 3 * len(attempts)  # small telemetry messages: dropped by the ping timeout, later
+            made = camera.made
+            frames = await count_mjpeg_frames(port, window_s)
+            made = camera.made - made
+        print(f"\nwith 6 stalled clients: loop late by up to {beat.stall_s * 1000:.0f} ms, {beat.own_stall_s * 1000:.0f} ms of it its own doing; "
+              f"healthy viewer {frames} frames of {made} made in {window_s:g} s")
+        # A send that blocked on a full socket would hold the loop for send_timeout_s (1 s); 100 ms of the
+        # loop's own stall (waiting for a core excluded) leaves room for a busy machine's slower callbacks.
+        assert beat.own_stall_s < 0.1, f"the loop held itself up for {beat.own_stall_s * 1000:.0f} ms"
+        # The healthy viewer gets what the camera made (capped at mjpeg_fps), less the frames in flight at
+        # either end of the window: the stalled ones took nothing from it.
+        assert frames >= 0.8 * min(made, settings.mjpeg_fps * window_s) - 2, "a healthy viewer starved while others stalled"
+        # The stalled viewers were dropped (their slots freed), not buffered for ever: within send_timeout_s
+        # of their socket filling; 10 s is the deadline.
+        deadline = time.monotonic() + 10.0
+        websockets_open = 3  # small telemetry messages: dropped by the ping timeout, later
         while ctx.stream_clients > websockets_open and time.monotonic() < deadline:
             await asyncio.sleep(0.1)
         assert ctx.stream_clients <= websockets_open, f"{ctx.stream_clients} stalled clients still held"

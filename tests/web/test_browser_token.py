@@ -16,7 +16,7 @@ from tests.conftest import REPO
 from tests.web.product import helideck_run
 from tests.web.test_browser import ARTIFACTS, CHROMIUM_ARGS, MODULE, chromium  # noqa: F401 - fixture
 
-pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(180)]
+pytestmark = [pytest.mark.realtime, pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(180)]
 
 TOKEN = "browser-token-0123456789abcdef"
 
