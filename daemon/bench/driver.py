@@ -13,6 +13,13 @@ decoding inline on the loop (the old way, kept here as the reference). A
 stall there is time an emergency stop would wait. Both are measured idle and
 again beside ``--load`` busy processes, as on a drone laptop that also runs
 vision and the console.
+
+The ``keepalive_*`` figures are the keep-alive's rate on the wire: the
+driver connected to the built-in simulator (its own process) through an
+out-of-process tap that timestamps every REF datagram in the kernel, for
+``--keepalive-s`` seconds, idle and beside ``--load`` busy processes:
+the mean rate, the slowest one-second window and the longest gap (the
+drone's watchdog trips after 2 s without commands).
 """
 
 from __future__ import annotations
@@ -46,7 +53,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fixtures", type=Path, default=_default_fixtures(), help="folder with navdata.bin and pave.bin")
     parser.add_argument("--passes", type=int, default=15, help="passes over pave.bin (median reported)")
     parser.add_argument("--stream-repeats", type=int, default=10, help="copies of pave.bin streamed for the loop-stall figures")
-    parser.add_argument("--load", type=int, default=2, help="busy processes running beside the loaded loop-stall figures (0: skip them)")
+    parser.add_argument("--load", type=int, default=2, help="busy processes running beside the loaded loop-stall and keep-alive figures (0: skip them)")
+    parser.add_argument("--keepalive-s", type=float, default=5.0, help="seconds of keep-alive timed on the wire, per load (0: skip)")
 
 
 def _read(path: Path) -> bytes:
@@ -138,6 +146,34 @@ def _loop_figures(stream: bytes, prefix: str) -> dict:
     }
 
 
+async def _keepalive_on_the_wire(settings, config_path: str | None, seconds: float) -> list[float]:  # noqa: ANN001 - daemon.settings.Settings
+    """Kernel arrival times of the driver's REF datagrams at the simulator over ``seconds``."""
+    from daemon.bench.at_probe import AtProbe
+    from daemon.sim_process import SimulatorProcess
+    from drivers.ardrone2.drone import Drone
+
+    async with SimulatorProcess(config_path) as sim:
+        with AtProbe(("127.0.0.1", sim.ports.at), every_ref=True) as probe:
+            async with Drone(settings.driver, host="127.0.0.1", ports=sim.ports.model_copy(update={"at": probe.port})):
+                start = time.monotonic()
+                await asyncio.sleep(seconds)
+                end = time.monotonic()
+            await asyncio.sleep(0.2)  # the last reports cross the pipe
+            return [t for t in probe.ref_times() if start <= t <= end]
+
+
+def _keepalive_figures(refs: list[float], prefix: str) -> dict:
+    if len(refs) < 2:
+        return {f"{prefix}keepalive_hz": 0.0}
+    span = refs[-1] - refs[0]
+    windows = [sum(1 for t in refs if refs[0] + s <= t < refs[0] + s + 1.0) for s in range(int(span))]
+    return {
+        f"{prefix}keepalive_hz": round((len(refs) - 1) / span, 2),
+        f"{prefix}keepalive_min_per_second": min(windows, default=None),
+        f"{prefix}keepalive_gap_ms_max": round(max(b - a for a, b in zip(refs, refs[1:])) * 1000.0, 1),
+    }
+
+
 def _per_call(function, repeat: int) -> float:
     start = time.perf_counter()
     for _ in range(repeat):
@@ -152,6 +188,8 @@ def run(args: argparse.Namespace) -> dict:
         raise CommandError("--stream-repeats must be in 1..1000")
     if not 0 <= args.load <= 64:
         raise CommandError("--load must be in 0..64")
+    if not 0 <= args.keepalive_s <= 600:
+        raise CommandError("--keepalive-s must be in 0..600")
     pave = _read(args.fixtures / "pave.bin")
     navdata = _read(args.fixtures / "navdata.bin")
 
@@ -186,12 +224,20 @@ def run(args: argparse.Namespace) -> dict:
         at.parse_at_datagram(datagram)
     parse_s = time.perf_counter() - start
 
+    from daemon.settings import load_settings
+
+    config_path = getattr(args, "config", None)
+    settings = load_settings(config_path) if args.keepalive_s > 0 else None
     stream = pave * args.stream_repeats
     loop_figures = _loop_figures(stream, "")
+    if settings is not None:
+        loop_figures.update(_keepalive_figures(asyncio.run(_keepalive_on_the_wire(settings, config_path, args.keepalive_s)), ""))
     if args.load:
         burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.load)]
         try:
             loop_figures.update(_loop_figures(stream, "loaded_"))
+            if settings is not None:
+                loop_figures.update(_keepalive_figures(asyncio.run(_keepalive_on_the_wire(settings, config_path, args.keepalive_s)), "loaded_"))
         finally:
             for burner in burners:
                 burner.kill()

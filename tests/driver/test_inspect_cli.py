@@ -89,11 +89,13 @@ def test_bad_input_is_one_line_and_nonzero(fixtures_dir, tmp_path, args, message
 
 
 def test_bench_driver_prints_figures(fixtures_dir):
-    result = helideck("bench", "driver", "--json", "--passes", "2", "--stream-repeats", "2", "--load", "0", "--fixtures", str(fixtures_dir))
+    result = helideck("bench", "driver", "--json", "--passes", "2", "--stream-repeats", "2", "--load", "0", "--keepalive-s", "1.5", "--fixtures", str(fixtures_dir))
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     assert out["pave_frames"] == 20 and out["pave_decoded"] == 17
     assert out["loop_stream_pictures"] > 17 and out["loop_stall_ms_p99_threaded"] >= 0 and "loaded_loop_stall_ms_p99_threaded" not in out
+    # The keep-alive on the wire (the rate itself is the benchmark's to report, not this test's to judge).
+    assert out["keepalive_hz"] > 0 and out["keepalive_gap_ms_max"] > 0 and "loaded_keepalive_hz" not in out
     assert out["video_ms_per_frame"] > 0 and out["navdata_full_parse_us"] > 0 and out["at_pcmd_encode_per_s"] > 0
 
 
