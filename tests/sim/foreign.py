@@ -108,6 +108,18 @@ class ForeignClient:
             self.nav.settimeout(1.0)
         return self.last
 
+    def until(self, predicate, timeout_s: float, *commands: str, rate_hz: float = 30.0) -> Packet:  # noqa: ANN001
+        """Send the commands at ~30 Hz, reading navdata, until ``predicate(packet)``; AssertionError after ``timeout_s``."""
+        end = time.monotonic() + timeout_s
+        while True:
+            if commands:
+                self.send(*commands)
+            time.sleep(1.0 / rate_hz)
+            packet = self.drain()
+            if packet is not None and predicate(packet):
+                return packet
+            assert time.monotonic() < end, f"no such navdata within {timeout_s:g} s; last {packet}"
+
     def fly(self, seconds: float, *commands: str, rate_hz: float = 30.0) -> Packet | None:
         """Send the commands at the SDK's ~30 Hz for ``seconds``, reading navdata as it comes."""
         end = time.monotonic() + seconds

@@ -27,7 +27,7 @@ async def test_driver_handshakes_flies_streams_and_recovers_from_emergency(setti
             assert config["general:navdata_demo"] == ("TRUE" if settings.driver.navdata_demo else "FALSE")
 
             await drone.takeoff()
-            nav = await drone.wait_for(lambda n: n.ctrl_state == CtrlState.HOVERING, 8.0)
+            nav = await drone.wait_for(lambda n: n.ctrl_state == CtrlState.HOVERING, 30.0)  # deadlines only: the climb's timing is test_flight's
             assert 0.8 < nav.flu.altitude < 1.3
 
             async def first_frames(count: int):
@@ -37,7 +37,7 @@ async def test_driver_handshakes_flies_streams_and_recovers_from_emergency(setti
                     if len(frames) >= count:
                         return frames
 
-            frames = await asyncio.wait_for(first_frames(10), 10.0)
+            frames = await asyncio.wait_for(first_frames(10), 30.0)
             hsv = cv2.cvtColor(frames[-1].image, cv2.COLOR_BGR2HSV)
             assert cv2.inRange(hsv, (50, 150, 60), (70, 255, 140)).mean() > 2  # the green disc below
 
@@ -50,8 +50,11 @@ async def test_driver_handshakes_flies_streams_and_recovers_from_emergency(setti
             assert server.sim.truth.body_velocity_l[0] > 0.4  # forward is forward on both sides
             drone.hover()
             await drone.emergency()
-            nav = await drone.wait_for(lambda n: DroneState.EMERGENCY in n.state, 2.0)
-            await asyncio.sleep(1.0)  # it has fallen onto the deck
+            nav = await drone.wait_for(lambda n: DroneState.EMERGENCY in n.state, 5.0)
+            deadline = asyncio.get_running_loop().time() + 10.0
+            while server.sim.truth.height_above_surface > 0.05:  # it falls onto the deck
+                assert asyncio.get_running_loop().time() < deadline, "the drone did not come down"
+                await asyncio.sleep(0.05)
             await drone.reset_emergency()
-            nav = await drone.wait_for(lambda n: DroneState.EMERGENCY not in n.state, 3.0)
+            nav = await drone.wait_for(lambda n: DroneState.EMERGENCY not in n.state, 10.0)
             assert nav.ctrl_state == CtrlState.LANDED

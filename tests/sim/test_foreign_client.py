@@ -19,18 +19,25 @@ HOVERING, FLYING, LANDED = 4, 3, 2
 pytestmark = pytest.mark.realtime
 
 
-def read_pave(sock: socket.socket, seconds: float, client: ForeignClient) -> list[np.ndarray]:
-    """Read the video port for a while (keeping the drone fed with commands); decode from the first IDR."""
+def read_pave(sock: socket.socket, frames_wanted: int, client: ForeignClient, timeout_s: float = 30.0) -> list[np.ndarray]:
+    """Read the video port (keeping the drone fed with commands) until ``frames_wanted`` pictures decode from the first IDR."""
     buffer = b""
-    end = time.monotonic() + seconds
+    end = time.monotonic() + timeout_s
     sock.settimeout(0.05)
-    while time.monotonic() < end:
+    while True:
         client.send(client.ref(REF_TAKEOFF), client.pcmd(hover=True))
         try:
             buffer += sock.recv(1 << 16)
         except socket.timeout:
             pass
         client.drain()
+        frames = _decode_pave(buffer)
+        if len(frames) >= frames_wanted:
+            return frames
+        assert time.monotonic() < end, f"only {len(frames)} pictures within {timeout_s:g} s"
+
+
+def _decode_pave(buffer: bytes) -> list[np.ndarray]:
     decoder = av.CodecContext.create("h264", "r")
     frames, offset, seen_idr = [], 0, False
     while offset + 64 <= len(buffer):
@@ -56,47 +63,46 @@ def test_foreign_client_handshakes_takes_off_climbs_and_sees_the_pad(sim_server,
         first = client.handshake()
         assert first.state & BIT_BOOTSTRAP and not first.options  # bootstrap: state only, until navdata_demo is set
         client.send('CONFIG="general:navdata_demo","TRUE"', 'CONFIG="video:video_channel","1"')
-        time.sleep(0.3)
-        packet = client.drain()
-        assert packet.state & BIT_NAVDATA_DEMO and packet.demo is not None
+        # The deadlines below are only deadlines: how fast the drone climbs (in simulated time) is
+        # tests/sim/test_flight.py's to check; here, that a foreign client over real sockets gets there.
+        packet = client.until(lambda p: p.state & BIT_NAVDATA_DEMO and p.demo is not None, 10)
         assert packet.demo[0] >> 16 == LANDED and packet.demo[5] < 30
         client.send("CTRL=5,0")
 
-        started = time.monotonic()
-        altitude_reached = None
-        while time.monotonic() - started < 8.0:
-            packet = client.fly(0.1, client.ref(REF_TAKEOFF), client.pcmd(hover=True))
-            if packet.demo[5] > 850:
-                altitude_reached = time.monotonic() - started
-                break
-        assert altitude_reached is not None, f"altitude only {packet.demo[5]} mm after 8 s"
-        packet = client.fly(1.0, client.ref(REF_TAKEOFF), client.pcmd(hover=True))
-        assert packet.state & BIT_FLYING and packet.demo[0] >> 16 == HOVERING
+        packet = client.until(lambda p: p.demo[5] > 850, 30, client.ref(REF_TAKEOFF), client.pcmd(hover=True))
+        packet = client.until(lambda p: p.demo[0] >> 16 == HOVERING, 30, client.ref(REF_TAKEOFF), client.pcmd(hover=True))
+        assert packet.state & BIT_FLYING
         assert 850 < packet.demo[5] < 1250, packet.demo[5]
 
         before = packet.demo[5]
-        packet = client.fly(1.5, client.ref(REF_TAKEOFF), client.pcmd(gaz=0.6))
-        assert packet.demo[0] >> 16 == FLYING
-        assert packet.demo[5] > before + 400, (before, packet.demo[5])  # 0.6 × 700 mm/s for 1.5 s, minus the lag
+        climbing = client.until(lambda p: p.demo[0] >> 16 == FLYING, 10, client.ref(REF_TAKEOFF), client.pcmd(gaz=0.6))
+        packet = client.until(lambda p: p.demo[5] > before + 400, 10, client.ref(REF_TAKEOFF), client.pcmd(gaz=0.6))
+        assert climbing.demo[0] >> 16 == FLYING and packet.state & BIT_FLYING
 
         with socket.create_connection(("127.0.0.1", ports.video)) as video:
-            frames = read_pave(video, 2.0, client)
-        assert len(frames) >= 20
+            frames = read_pave(video, 20, client)
         hsv = cv2.cvtColor(frames[-1], cv2.COLOR_BGR2HSV)
         green = cv2.inRange(hsv, (50, 150, 60), (70, 255, 140)).mean() / 255
         orange = cv2.inRange(hsv, (10, 150, 180), (25, 255, 255)).mean() / 255
         white = cv2.inRange(hsv, (0, 0, 215), (180, 40, 255)).mean() / 255
         assert green > 0.02 and orange > 0.001 and white > 0.002, (green, orange, white)
 
-        with socket.create_connection(("127.0.0.1", ports.control), timeout=2.0) as control:
-            time.sleep(0.1)
-            client.send("CTRL=4,0")
-            text = control.recv(1 << 16).decode("ascii")
+        with socket.create_connection(("127.0.0.1", ports.control), timeout=0.25) as control:
+            # The dump goes to the control connections the simulator has accepted by the time CTRL=4 comes:
+            # ask again until it answers, as the driver does (10 s deadline).
+            deadline, text = time.monotonic() + 10.0, ""
+            while not text:
+                assert time.monotonic() < deadline, "no configuration dump on the control port"
+                client.send("CTRL=4,0")
+                try:
+                    text = control.recv(1 << 16).decode("ascii")
+                except socket.timeout:
+                    pass
         assert "general:navdata_demo = TRUE" in text and "video:video_channel = 1" in text
 
         client.send(client.ref(REF_EMERGENCY))
-        packet = client.fly(0.6, client.ref(REF_LAND))
-        assert packet.state & BIT_EMERGENCY and not packet.state & BIT_FLYING
+        packet = client.until(lambda p: p.state & BIT_EMERGENCY, 10, client.ref(REF_LAND))
+        assert not packet.state & BIT_FLYING
     finally:
         client.close()
 
@@ -114,17 +120,19 @@ def test_garbage_on_every_port_is_survived(sim_server):
         for port in (ports.video, ports.control, ports.truth):
             with socket.create_connection(("127.0.0.1", port)) as tcp:
                 tcp.sendall(b"\x00garbage\r\n" * 1000)
-        time.sleep(0.3)
+        deadline = time.monotonic() + 10.0  # the simulator's thread reads the junk when it gets the interpreter
+        while server.sim.stats.malformed < 4 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert server.sim.stats.malformed >= 4
         client = ForeignClient("127.0.0.1", ports.at, ports.navdata)
         packet = client.handshake()  # still answering
         assert packet.sequence > 0 and len(server.navdata_clients) <= 4
-        assert server.sim.stats.malformed >= 4
         client.close()
     finally:
         junk.close()
 
 
-def test_video_arrives_about_a_tenth_of_a_second_after_capture(sim_server):
+def test_video_arrives_about_a_tenth_of_a_second_after_capture(sim_server, settings):
     """Latency on the drone's own clocks: the frame's PaVE timestamp against navdata's time at arrival."""
     server, ports = sim_server
     client = ForeignClient("127.0.0.1", ports.at, ports.navdata)
@@ -155,8 +163,12 @@ def test_video_arrives_about_a_tenth_of_a_second_after_capture(sim_server):
                     lags.append(now_s - timestamp_ms / 1000.0)
                     buffer = buffer[header_size + payload_size:]
         assert len(lags) >= 20
-        lag = float(np.median(lags))
-        print(f"median video latency {lag * 1000:.0f} ms over {len(lags)} frames")
-        assert 0.09 <= lag <= 0.4, f"median video latency {lag * 1000:.0f} ms"
+        latency = settings.sim.video.latency_ms / 1000.0
+        print(f"video latency over {len(lags)} frames: min {min(lags) * 1000:.0f}, median {np.median(lags) * 1000:.0f} ms (configured {latency * 1000:.0f})")
+        # Never sent before its latency has passed (10 ms for the navdata clock's pairing with the frame);
+        # a loaded machine only adds to it, so the bound above is on the quickest frame: it shows the
+        # configured latency whenever the simulator gets the core in time, once in the 3 s.
+        assert min(lags) >= latency - 0.01, f"a frame came {min(lags) * 1000:.0f} ms after capture"
+        assert min(lags) <= latency + 0.3, f"no frame within 300 ms of its latency (quickest {min(lags) * 1000:.0f} ms)"
     finally:
         client.close()
