@@ -305,13 +305,15 @@ def write_heat_map(directory: Path, result: dict) -> Path:
 
     directory.mkdir(parents=True, exist_ok=True)
     cells = result["cells"]
-    cmap = LinearSegmentedColormap.from_list("onpad", ["#b2182b", "#f4a582", "#f7f7f7", "#92c5de", "#2166ac"])
+    # Red below the 95 % a cell must reach, white at it, blue above; cells not run are grey.
+    cmap = LinearSegmentedColormap.from_list("onpad", [(0.0, "#b2182b"), (0.8, "#f4a582"), (0.95, "#f7f7f7"), (1.0, "#2166ac")])
+    cmap.set_bad("#d9d9d9")
     fig, (left, right) = plt.subplots(1, 2, figsize=(13, 0.32 * len(cells) + 2.5), gridspec_kw={"width_ratios": [1.1, 1.0]})
     grid = np.full((len(cells), 1), np.nan)
     for i, c in enumerate(cells):
         if c["runs"]:
             grid[i, 0] = c["on_pad_percent"]
-    left.imshow(grid, cmap=cmap, vmin=0, vmax=100, aspect="auto")
+    left.imshow(np.ma.masked_invalid(grid), cmap=cmap, vmin=0, vmax=100, aspect="auto")
     for i, c in enumerate(cells):
         text = "not run" if not c["runs"] else f"{c['on_pad_percent']:.0f} % ({c['on_pad']}/{c['runs']})"
         left.text(0, i, text + ("  outside" if c["outside_envelope"] else ""), ha="center", va="center", fontsize=8)
@@ -329,7 +331,7 @@ def write_heat_map(directory: Path, result: dict) -> Path:
             if runs:
                 marginal[row, col] = 100.0 * sum(r["on_pad"] for r in runs) / len(runs)
             labels[(row, col)] = f"{value}\n" + ("—" if not runs else f"{marginal[row, col]:.0f} % of {len(runs)}")
-    image = right.imshow(marginal, cmap=cmap, vmin=0, vmax=100, aspect="auto")
+    image = right.imshow(np.ma.masked_invalid(marginal), cmap=cmap, vmin=0, vmax=100, aspect="auto")
     for (row, col), text in labels.items():
         right.text(col, row, text, ha="center", va="center", fontsize=8)
     right.set_yticks(range(len(AXES)), AXES)
@@ -337,8 +339,8 @@ def write_heat_map(directory: Path, result: dict) -> Path:
     right.set_title("on the pad, per axis value (cells inside the envelope)")
     fig.colorbar(image, ax=right, label="on the pad (%)", fraction=0.05)
     fig.suptitle(f"Envelope {result['envelope']}: {result['runs_per_cell']} runs per cell, seeds from {result['first_seed']}")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     path = directory / "envelope-heatmap.png"
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
