@@ -14,11 +14,8 @@ import gc
 import signal
 from pathlib import Path
 
-from pydantic import ValidationError
-
 from daemon.commands.target import TargetChoice, add_target_arguments, choose_target, open_target
-from daemon.errors import ConfigError
-from daemon.settings import default_config_path, format_validation_error, load_settings
+from daemon.settings import command_line_overrides, default_config_path, load_settings
 
 DESCRIPTION = (
     "Fly: the flight daemon, its REST API and WebSockets on --host:--port (with the operator console page "
@@ -38,25 +35,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def web_settings(settings, host: str | None, port: int | None):  # noqa: ANN001, ANN201 - daemon.settings.Settings → WebSettings
-    """``[web]`` with the command line's ``--host``/``--port`` applied and validated like the file."""
-    web = settings.web
-    if host is None and port is None:
-        return web
-    data = web.model_dump()
-    data.update({k: v for k, v in (("host", host), ("port", port)) if v is not None})
-    try:
-        return type(web).model_validate(data)
-    except ValidationError as error:
-        raise ConfigError(format_validation_error(error, "command line")) from None
-
-
 def run(args: argparse.Namespace) -> int:
-    settings = load_settings(args.config)
+    # --host/--port are the command-line layer's web.host/web.port: the same checks, the same error naming the key.
+    console = [f"web.{name}={value}" for name, value in (("host", args.host), ("port", args.port)) if value is not None]
+    settings = load_settings(args.config, overrides=[*command_line_overrides(), *console])
     choice = choose_target(args, settings)
-    web = web_settings(settings, args.host, args.port)
     try:
-        return asyncio.run(_main(args, settings, web, choice))
+        return asyncio.run(_main(args, settings, settings.web, choice))
     except KeyboardInterrupt:
         return 130
 

@@ -14,7 +14,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from daemon.errors import HelideckError, format_validation_error, read_toml
+from estimation.errors import HelideckError, format_validation_error, read_toml
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
