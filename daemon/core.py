@@ -100,7 +100,7 @@ class FlightCore:
     def __init__(self, settings: Settings, estimator: Literal["ekf", "baseline"] = "ekf") -> None:
         self.settings = settings
         self.estimator = estimator
-        self.ekf = PadEkf(settings.ekf)
+        self.ekf = PadEkf(settings.ekf, settings.deck)
         self.baseline = BaselineEstimator(settings.filter)
         # Dead reckoning in a local frame anchored where a search began, for searching before the pad was ever seen.
         self._search_dr = DeadReckoning(settings.filter.dead_reckoning)

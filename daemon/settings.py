@@ -23,6 +23,7 @@ from drivers.ardrone2.settings import DriverSettings
 from drivers.simulator.settings import SimSettings
 from estimation.baseline import BaselineSettings
 from estimation.camera import CameraModel
+from estimation.deck import DeckGeometry
 from estimation.ekf import EkfSettings
 from estimation.geometry import PadGeometry
 from estimation.tuning import TuningSettings
@@ -44,6 +45,7 @@ class Settings(BaseModel):
     web: WebSettings
     filter: BaselineSettings
     ekf: EkfSettings
+    deck: DeckGeometry
     control: ControlSettings
     planner: PlannerSettings
     landing: LandingSettings

@@ -4,8 +4,18 @@ State (11): drone position ``px, py`` in the pad frame, drone altitude ``zd``
 above the deck's *mean* level, velocities ``vx, vy, vzd``, yaw ``psi`` in the
 pad frame, deck heave ``h`` and its rate ``hv`` (a lightly damped oscillator,
 so the filter can predict when the deck is about to stop rising), and a
-pad-frame bias ``bx, by`` between what the optical-flow velocity sees and the
-motion relative to the pad (sensor bias, ship drift).
+pad-frame bias ``bx, by`` of the optical-flow velocity (the sensor's own), and the
+ship's motion over the water: the pad's horizontal velocity ``sx, sy`` through
+the water (in the pad frame) and the pad frame's rate of turn ``r``.
+
+The optical flow measures velocity relative to whatever surface is below: over
+the deck that is the motion relative to the pad, over the water it adds the
+ship's own velocity (``s + r × p``). Which surface is below is decided from the
+position estimate and the deck's rectangle (``[deck]``); near an edge the
+measurement is the moment-matched mixture of both. So the ship's velocity is
+learnt while the drone sees the pad from over the water, and when the pad is
+lost the estimate keeps sailing with the ship instead of stopping over the sea.
+The IMU's yaw increments are in the world; the pad frame turns at ``r``.
 
 The body's height above the pad is ``zd - h``: vision and the ultrasound both
 measure that, while navdata's vertical speed measures ``vzd`` (or ``vzd - hv``
@@ -28,11 +38,12 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from estimation.deck import DeckGeometry
 from estimation.frames import wrap_angle
 from estimation.fused import EstimateSource, FusedEstimate, InertialSample, VisionFix
 
-N_STATE = 11
-PX, PY, ZD, VX, VY, VZD, PSI, H, HV, BX, BY = range(N_STATE)
+N_STATE = 14
+PX, PY, ZD, VX, VY, VZD, PSI, H, HV, BX, BY, SX, SY, TURN = range(N_STATE)
 
 
 class EkfSettings(BaseModel):
@@ -83,6 +94,13 @@ class EkfSettings(BaseModel):
     initial_velocity_std: float = Field(0.5, gt=0)
     initial_heave_std: float = Field(0.1, gt=0)
     initial_bias_std: float = Field(0.1, gt=0)
+    ship_velocity_noise: float = Field(gt=0, description="m/s/√s random walk of the pad's velocity through the water (the ship speeding up, turning)")
+    ship_turn_noise: float = Field(gt=0, description="rad/s/√s random walk of the pad frame's rate of turn")
+    initial_ship_velocity_std: float = Field(gt=0, description="m/s, prior std of each component of the ship's velocity through the water (its mean is 0)")
+    initial_ship_turn_std: float = Field(gt=0, description="rad/s, prior std of the ship's rate of turn (its mean is 0)")
+    ultrasound_deck_probability: float = Field(
+        gt=0, lt=1, description="the ultrasound is fused as a height over the deck only when the drone is over the deck with at least this probability"
+    )
 
 
 @dataclass(slots=True)
@@ -110,8 +128,10 @@ class EkfStats:
 class PadEkf:
     """The EKF; feed it ``on_navdata`` and ``on_vision``; read ``estimate(t)``."""
 
-    def __init__(self, settings: EkfSettings) -> None:
+    def __init__(self, settings: EkfSettings, deck: DeckGeometry | None = None) -> None:
+        """``deck`` None: a pad on solid ground, the surface below is always the pad's."""
         self._s = settings
+        self._deck = deck
         self._x: np.ndarray | None = None
         self._p = np.zeros((N_STATE, N_STATE))
         self._t = 0.0
@@ -242,6 +262,10 @@ class PadEkf:
             deck_heave=float(x[H]),
             deck_heave_rate=float(x[HV]),
             deck_heave_std=float(math.sqrt(max(p[H, H], 0.0))),
+            ship_velocity=np.array([x[SX], x[SY]]),
+            ship_velocity_covariance=p[SX : SY + 1, SX : SY + 1].copy(),
+            ship_turn_rate=float(x[TURN]),
+            over_deck=self._over_deck(x, p),
             extras={"bias_x": float(x[BX]), "bias_y": float(x[BY])},
         )
 
@@ -263,11 +287,13 @@ class PadEkf:
         p[H, ZD] = p[ZD, H] = s.initial_heave_std**2  # zd - h is what vision measured
         p[HV, HV] = (s.initial_heave_std * math.sqrt(self._omega2)) ** 2
         p[BX, BX] = p[BY, BY] = s.initial_bias_std**2
+        p[SX, SX] = p[SY, SY] = s.initial_ship_velocity_std**2
+        p[TURN, TURN] = s.initial_ship_turn_std**2
         nav = self._latest_nav
         if nav is not None and abs(nav.t - fix.t) < 0.5:
             c, sn = math.cos(x[PSI]), math.sin(x[PSI])
             v = np.asarray(nav.velocity, dtype=float)
-            x[VX], x[VY], x[VZD] = c * v[0] - sn * v[1], sn * v[0] + c * v[1], v[2]
+            x[VX], x[VY], x[VZD] = c * v[0] - sn * v[1], sn * v[0] + c * v[1], v[2]  # the ship's velocity is 0 a priori
             self._imu_yaw = nav.yaw
         if self._x is not None:
             self._counts["reinitialised"] += 1
@@ -296,6 +322,7 @@ class PadEkf:
         f[H, HV] = dt
         f[HV, H] = -self._omega2 * dt
         f[HV, HV] = 1.0 - self._two_zeta_omega * dt
+        f[PSI, TURN] = -dt  # the IMU's yaw is the world's; the pad frame turns with the ship
         x = f @ x
         x[PSI] = wrap_angle(float(x[PSI]) + delta_yaw)
         q = np.zeros((N_STATE, N_STATE))
@@ -306,6 +333,8 @@ class PadEkf:
             q[vel, vel] = a * dt
         q[PSI, PSI] = s.yaw_noise**2 * dt
         q[BX, BX] = q[BY, BY] = s.bias_noise**2 * dt
+        q[SX, SX] = q[SY, SY] = s.ship_velocity_noise**2 * dt
+        q[TURN, TURN] = s.ship_turn_noise**2 * dt
         return x, f @ p @ f.T + q
 
     def _predict_to(self, t: float, delta_yaw: float) -> None:
@@ -340,25 +369,11 @@ class PadEkf:
         self._imu_yaw = sample.yaw
         self._predict_to(sample.t, delta_yaw)
         s = self._s
-        x = self._x
-        c, sn = math.cos(x[PSI]), math.sin(x[PSI])
-        # Body-frame velocity = Rz(psi)^T (v + b); vertical kept as measured.
-        ux, uy = x[VX] + x[BX], x[VY] + x[BY]
-        hx = np.array([c * ux + sn * uy, -sn * ux + c * uy, x[VZD] - (x[HV] if s.navdata_vz_relative else 0.0)])
-        h = np.zeros((3, N_STATE))
-        h[0, VX] = h[0, BX] = c
-        h[0, VY] = h[0, BY] = sn
-        h[0, PSI] = -sn * ux + c * uy
-        h[1, VX] = h[1, BX] = -sn
-        h[1, VY] = h[1, BY] = c
-        h[1, PSI] = -c * ux - sn * uy
-        h[2, VZD] = 1.0
-        if s.navdata_vz_relative:
-            h[2, HV] = -1.0
-        r = np.eye(3) * s.velocity_std**2
+        hx, h, r = self._flow_model(self._x, self._p)
         ok = self._update(np.asarray(sample.velocity, dtype=float), hx, h, r, s.navdata_gate)
         self._counts["navdata_applied" if ok else "navdata_rejected"] += 1
-        over_deck = math.hypot(x[PX], x[PY]) < s.altitude_over_pad_radius
+        x = self._x
+        over_deck = math.hypot(x[PX], x[PY]) < s.altitude_over_pad_radius and self._over_deck(x, self._p) >= s.ultrasound_deck_probability
         alt_ok = True
         if sample.altitude is not None and 0.0 < sample.altitude < s.altitude_max and over_deck:
             self._altitude = (sample.t, float(sample.altitude))
@@ -373,6 +388,48 @@ class PadEkf:
             self._reanchor(sample, over_deck)
         self._floor_on_deck()
 
+    def _over_deck(self, x: np.ndarray, p: np.ndarray) -> float:
+        """P(the drone is over the deck) from the position estimate; 1 without a deck (a pad on the ground)."""
+        if self._deck is None:
+            return 1.0
+        return self._deck.over_probability(float(x[PX]), float(x[PY]), p[PX : PY + 1, PX : PY + 1])
+
+    def _water_velocity(self, x: np.ndarray) -> tuple[float, float]:
+        """Velocity through the water of the point of the (extended) pad frame the drone is at: what the
+        optical flow adds over the water — the ship's velocity s plus the turn's r × p (pad frame)."""
+        return float(x[SX] - x[TURN] * x[PY]), float(x[SY] + x[TURN] * x[PX])
+
+    def _flow_model(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Predicted navdata velocity, its Jacobian and noise: body frame Rz(psi)ᵀ (v + b + w·(s + r × p)),
+        w = P(over the water); vertical as measured (absolute, or relative to the surface when configured).
+
+        Near the deck's edge the two hypotheses are moment-matched: the prediction is their weighted mean and
+        the noise grows by w(1 − w)·g gᵀ, g the water's contribution (so a doubtful surface weighs little)."""
+        s = self._s
+        water = 1.0 - self._over_deck(x, p)
+        gx, gy = self._water_velocity(x)
+        c, sn = math.cos(x[PSI]), math.sin(x[PSI])
+        ux, uy = x[VX] + x[BX] + water * gx, x[VY] + x[BY] + water * gy
+        hx = np.array([c * ux + sn * uy, -sn * ux + c * uy, x[VZD] - (x[HV] if s.navdata_vz_relative else 0.0)])
+        # ∂(ux, uy)/∂state for the states the horizontal flow depends on.
+        du = {VX: (1.0, 0.0), VY: (0.0, 1.0), BX: (1.0, 0.0), BY: (0.0, 1.0), SX: (water, 0.0), SY: (0.0, water)}
+        du[TURN] = (-water * x[PY], water * x[PX])
+        du[PX] = (0.0, water * x[TURN])
+        du[PY] = (-water * x[TURN], 0.0)
+        h = np.zeros((3, N_STATE))
+        for k, (dx, dy) in du.items():
+            h[0, k] = c * dx + sn * dy
+            h[1, k] = -sn * dx + c * dy
+        h[0, PSI] = -sn * ux + c * uy
+        h[1, PSI] = -c * ux - sn * uy
+        h[2, VZD] = 1.0
+        if s.navdata_vz_relative:
+            h[2, HV] = -1.0
+        r = np.eye(3) * s.velocity_std**2
+        g_body = np.array([c * gx + sn * gy, -sn * gx + c * gy])
+        r[:2, :2] += water * (1.0 - water) * np.outer(g_body, g_body)
+        return hx, h, r
+
     def _reanchor(self, sample: InertialSample, over_deck: bool) -> None:
         """Navdata has disagreed with the model for a while (a fall after an emergency, a crash, a hand catch):
         the gates would lock it out for good, so take its velocity (and ultrasound height) as they are."""
@@ -380,8 +437,10 @@ class PadEkf:
         s = self._s
         c, sn = math.cos(self._x[PSI]), math.sin(self._x[PSI])
         v = np.asarray(sample.velocity, dtype=float)
-        self._x[VX] = c * v[0] - sn * v[1] - self._x[BX]
-        self._x[VY] = sn * v[0] + c * v[1] - self._x[BY]
+        water = 1.0 - self._over_deck(self._x, self._p)
+        gx, gy = self._water_velocity(self._x)
+        self._x[VX] = c * v[0] - sn * v[1] - self._x[BX] - water * gx
+        self._x[VY] = sn * v[0] + c * v[1] - self._x[BY] - water * gy
         self._x[VZD] = v[2] + (self._x[HV] if s.navdata_vz_relative else 0.0)
         rows = [VX, VY, VZD]
         if over_deck and sample.altitude is not None and 0.0 < sample.altitude < s.altitude_max:

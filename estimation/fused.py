@@ -55,6 +55,9 @@ class FusedEstimate:
     the time since the capture of the last image that produced a fix
     (``inf`` before the first one). ``deck_heave``/``deck_heave_rate`` are the
     deck's vertical offset/velocity from its mean level, when tracked.
+    ``ship_velocity`` (pad frame, with its 2×2 covariance) and ``ship_turn_rate``
+    are the pad's motion through the water; ``over_deck`` the probability that
+    the drone is over the deck (None when the estimator does not know).
     """
 
     t: float
@@ -67,6 +70,10 @@ class FusedEstimate:
     deck_heave: float = 0.0
     deck_heave_rate: float = 0.0
     deck_heave_std: float = 0.0
+    ship_velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    ship_velocity_covariance: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+    ship_turn_rate: float = 0.0
+    over_deck: float | None = None
     extras: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -100,6 +107,9 @@ class FusedEstimate:
             "vision_age_s": self.vision_age_s if math.isfinite(self.vision_age_s) else None,
             "deck_heave": self.deck_heave,
             "deck_heave_rate": self.deck_heave_rate,
+            "ship_velocity": [float(v) for v in self.ship_velocity],
+            "ship_turn_rate": self.ship_turn_rate,
+            "over_deck": self.over_deck,
         }
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from estimation.ekf import EkfSettings, PadEkf
+from estimation.ekf import PadEkf
 from estimation.fused import EstimateSource, VisionFix
 from tests.flight.helpers import circle_flight, navdata_from, vision_from
 
@@ -43,25 +43,25 @@ def rms(pairs, axis):
     return math.sqrt(np.mean([(est.position[axis] - tr.position[axis]) ** 2 for tr, est in pairs]))
 
 
-def test_converges_and_tracks_a_moving_drone():
-    pairs = fly(PadEkf(EkfSettings()), 12.0)
+def test_converges_and_tracks_a_moving_drone(settings):
+    pairs = fly(PadEkf(settings.ekf), 12.0)
     assert rms(pairs, 0) < 0.02 and rms(pairs, 1) < 0.02 and rms(pairs, 2) < 0.02
     yaw_err = [abs(math.remainder(est.yaw - tr.yaw, 2 * math.pi)) for tr, est in pairs]
     assert max(yaw_err) < 0.05
     assert all(est.source is EstimateSource.VISION for _, est in pairs)
 
 
-def test_latency_compensation_beats_stamping_at_arrival():
-    compensated = fly(PadEkf(EkfSettings()), 12.0, seed=3)
-    naive = fly(PadEkf(EkfSettings()), 12.0, seed=3, stamp_at_arrival=True)
+def test_latency_compensation_beats_stamping_at_arrival(settings):
+    compensated = fly(PadEkf(settings.ekf), 12.0, seed=3)
+    naive = fly(PadEkf(settings.ekf), 12.0, seed=3, stamp_at_arrival=True)
     # The drone moves at ~0.8 m/s: 100 ms of unmodelled latency is ~8 cm of lag.
     err_c = math.hypot(rms(compensated, 0), rms(compensated, 1))
     err_n = math.hypot(rms(naive, 0), rms(naive, 1))
     assert err_c < 0.5 * err_n
 
 
-def test_tracks_deck_heave_separately_from_drone_height():
-    pairs = fly(PadEkf(EkfSettings(heave_period_s=7.0)), 20.0, seed=5, heave_amp=0.2)
+def test_tracks_deck_heave_separately_from_drone_height(settings):
+    pairs = fly(PadEkf(settings.ekf.model_copy(update={"heave_period_s": 7.0})), 20.0, seed=5, heave_amp=0.2)
     late = pairs[len(pairs) // 2 :]
     heave_err = [est.deck_heave - tr.heave for tr, est in late]
     rate_err = [est.deck_heave_rate - tr.heave_rate for tr, est in late]
@@ -69,8 +69,8 @@ def test_tracks_deck_heave_separately_from_drone_height():
     assert math.sqrt(np.mean(np.square(rate_err))) < 0.06
 
 
-def test_falls_back_to_dead_reckoning_with_growing_covariance():
-    pairs = fly(PadEkf(EkfSettings()), 10.0, seed=7, vision_until=6.0)
+def test_falls_back_to_dead_reckoning_with_growing_covariance(settings):
+    pairs = fly(PadEkf(settings.ekf), 10.0, seed=7, vision_until=6.0)
     before = [est for tr, est in pairs if tr.t < 6.0]
     after = [(tr, est) for tr, est in pairs if tr.t > 7.0]
     assert before[-1].source is EstimateSource.VISION
@@ -82,8 +82,8 @@ def test_falls_back_to_dead_reckoning_with_growing_covariance():
     assert est.vision_age_s > 3.5
 
 
-def test_outlier_fix_is_gated_and_consistent_disagreement_reinitialises():
-    ekf = PadEkf(EkfSettings())
+def test_outlier_fix_is_gated_and_consistent_disagreement_reinitialises(settings):
+    ekf = PadEkf(settings.ekf)
     fly(ekf, 4.0, seed=9)
     t = 4.0
     z = ekf.estimate(t).position[2]  # same height: only the horizontal position disagrees
@@ -101,8 +101,8 @@ def test_outlier_fix_is_gated_and_consistent_disagreement_reinitialises():
     assert ekf.estimate(t + 1.4).position[0] == pytest.approx(3.0, abs=0.05)
 
 
-def test_fix_contradicting_the_ultrasound_or_unsure_is_dropped():
-    ekf = PadEkf(EkfSettings())
+def test_fix_contradicting_the_ultrasound_or_unsure_is_dropped(settings):
+    ekf = PadEkf(settings.ekf)
     fly(ekf, 4.0, seed=4)
     t = 3.99
     est = ekf.estimate(t)
@@ -114,16 +114,16 @@ def test_fix_contradicting_the_ultrasound_or_unsure_is_dropped():
     assert ekf.plausible(VisionFix(t, est.position, est.yaw, np.diag([1e-4] * 4))) is None
 
 
-def test_fix_older_than_history_is_dropped_not_misapplied():
-    ekf = PadEkf(EkfSettings(history_s=0.3))
+def test_fix_older_than_history_is_dropped_not_misapplied(settings):
+    ekf = PadEkf(settings.ekf.model_copy(update={"history_s": 0.3}))
     fly(ekf, 4.0, seed=11)
     old = VisionFix(1.0, np.zeros(3), 0.0, np.diag([1e-4] * 4))
     assert ekf.on_vision(old) is False
     assert ekf.stats.vision_too_old == 1
 
 
-def test_estimate_does_not_mutate_the_filter():
-    ekf = PadEkf(EkfSettings())
+def test_estimate_does_not_mutate_the_filter(settings):
+    ekf = PadEkf(settings.ekf)
     fly(ekf, 4.0, seed=2)
     a = ekf.estimate(4.5)
     ekf.estimate(9.0)
@@ -131,8 +131,8 @@ def test_estimate_does_not_mutate_the_filter():
     assert np.array_equal(a.position, b.position) and np.array_equal(a.covariance, b.covariance)
 
 
-def test_a_single_flipped_first_fix_does_not_seed_the_filter():
-    ekf = PadEkf(EkfSettings())
+def test_a_single_flipped_first_fix_does_not_seed_the_filter(settings):
+    ekf = PadEkf(settings.ekf)
     cov = np.diag([0.04**2] * 3 + [0.01**2])
     flipped = VisionFix(0.0, np.array([1.1, -1.8, 3.5]), 2.6, cov)  # the 180°-ambiguous solution
     assert ekf.on_vision(flipped) is False and not ekf.initialised
