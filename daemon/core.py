@@ -36,6 +36,7 @@ from estimation.dead_reckoning import DeadReckoning
 from estimation.ekf import PadEkf
 from estimation.frames import rot_z, wrap_angle
 from estimation.fused import EstimateSource, FusedEstimate, InertialSample, VisionFix
+from estimation.heave import HeavePredictor
 from estimation.vision_types import PoseEstimate, VisionResult
 
 PlannerName = Literal["autonomous", "thesis"]
@@ -211,7 +212,7 @@ class FlightCore:
         if self.mode is Mode.EMERGENCY:
             raise CommandRejected("in EMERGENCY: take off again first")
         if planner == "autonomous":
-            self.planner = AutonomousLanding(self.settings.landing)
+            self.planner = AutonomousLanding(self.settings.landing, HeavePredictor(self.settings.ekf.heave_period_s))
         elif planner == "thesis":
             self.planner = ThesisPlanner(self.settings.planner)
         else:
@@ -465,8 +466,18 @@ class FlightCore:
         self.setpoint = Setpoint(clamp_setpoint(np.array(sp.position), self.settings.control), sp.yaw, sp.velocity)
         if estimate is None:
             return None, "planner: no estimate, hovering", False
-        controller = self.landing_controller if isinstance(self.planner, AutonomousLanding) else self.controller
-        return controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
+        if not isinstance(self.planner, AutonomousLanding):
+            return self.controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
+        move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+        return self._with_deck_heave(move, estimate), "", False
+
+    def _with_deck_heave(self, move: Move, estimate: FusedEstimate) -> Move:
+        """Add the deck's heave rate to the climb command (gaz is a vertical-speed set-point): the set-point is a
+        height over the deck, so the drone rises and sinks with it instead of waiting for the error to grow
+        (a 0.6 m heave would otherwise lift the deck into a drone holding 0.35 m over it)."""
+        vz_max = self.settings.driver.drone_config.vz_max
+        gaz = max(-1.0, min(1.0, move.gaz + estimate.deck_heave_rate / vz_max))
+        return Move(move.roll, move.pitch, gaz, move.yaw)
 
     # ---- snapshot & helpers ---------------------------------------------------------
 

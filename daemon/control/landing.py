@@ -10,20 +10,27 @@ to continue, and says why whenever it changes its mind:
   below the approach height), nose along the arrow.
 - DESCEND: lower the set-point only while centred within an acceptance radius
   that widens with height; off-centre beyond a hold radius, hold height.
-- FINAL: below the final-approach height, wait until centred, still, and the
-  deck is near the top or bottom of its heave (|heave rate| small), then
-  commit: send land. After the commit nothing but the operator's stop changes it.
+- FINAL: below the final-approach height, hold that height over the deck
+  (the flight core adds the deck's heave rate to the climb command), wait
+  until centred, still and sure, and commit when the deck's heave predicted
+  for the moment of contact is calm; the committed descent is flown on the
+  PID and sends land just above the deck (drifting off-centre on the way
+  down sends it back up to commit again).
 - LANDED: the drone reports it is down (or the confirmation time passed).
-- GO_AROUND: target lost too long, estimate too uncertain or the drone left
-  the cone above the pad — climb, then approach again (or search).
-- ABORT: landing abandoned (operator, or battery low → land where we are).
+- GO_AROUND: the estimate too uncertain or the drone left the cone above the
+  pad — climb (up to a bounded height), then approach again (or search).
+  A pad briefly out of view is ridden out on the EKF's prediction while its
+  std allows; there is no fixed lost-timeout.
+- ABORT: landing abandoned (operator, or battery low → land here — over the
+  deck; over the water it first follows the pad estimate back over it).
 - FALLBACK: too many go-arounds or the search timed out. Fly back over the
   pad's estimated position and hold there at a safe height while the
   estimate is sure enough (the pad back in view keeps it so); when it is
   not, fly a bounded spiral about that position; after
   ``fallback_timeout_s`` land where the drone is (PX4's precision-landing
-  fallback). Never an open-ended hover: over a moving deck the drone's own
-  optical-flow hover holds still over the *sea* and the ship sails away.
+  fallback) once it is over the deck. Never an open-ended hover: over the
+  water the drone's own optical-flow hover holds still over the *sea* and
+  the ship sails away; the EKF's estimate sails on with the ship.
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ from daemon.control.guidance import Guidance, GuidanceKind, Transition
 from daemon.control.pid import Move, Setpoint
 from daemon.control.settings import LandingSettings
 from estimation.fused import EstimateSource, FusedEstimate
+from estimation.heave import HeavePredictor
 
 
 class Phase(str, enum.Enum):
@@ -67,8 +75,9 @@ class LandingInputs:
 class AutonomousLanding:
     name = "autonomous"
 
-    def __init__(self, settings: LandingSettings) -> None:
+    def __init__(self, settings: LandingSettings, heave: HeavePredictor) -> None:
         self.settings = settings
+        self.heave = heave
         self.phase: Phase | None = None
         self.transitions: list[Transition] = []
         self._entered = 0.0
@@ -80,12 +89,13 @@ class AutonomousLanding:
         self._committed_at: float | None = None
         self._land_at: float | None = None  # when the land command went out
         self._touchdown_z = 0.0
+        self._land_when_over_deck: str | None = None  # ABORT: why we land, once back over the deck
         self._go_arounds = 0
         self._go_around_target: tuple[float, float, float] | None = None
         self._search_centre = np.zeros(2)
         self._search_started = 0.0
         self._fallback_z: float | None = None
-        self._fallback_mode: str | None = None  # "hold" or "search": logged when it changes
+        self._note_mode: str | None = None  # FALLBACK/ABORT behaviour ("hold", "search", ...): logged when it changes
         self._final_entered = 0.0
         self._last_setpoint = np.zeros(3)
         self._last_tick: float | None = None
@@ -119,9 +129,9 @@ class AutonomousLanding:
             self._final_entered = t
         if phase is Phase.HORIZONTAL_APPROACH:
             self._ramp_point = None
-        if phase is Phase.FALLBACK:
+        if phase in (Phase.FALLBACK, Phase.ABORT):
             self._ramp_point = None
-            self._fallback_mode = None
+            self._note_mode = None
             self._spiral_started = None
 
     def start(self, t: float, estimate: FusedEstimate | None) -> None:
@@ -152,7 +162,7 @@ class AutonomousLanding:
         s = self.settings
         if self.phase is None:
             self.start(t, estimate)
-        if estimate is not None and math.isfinite(estimate.vision_age_s) and estimate.vision_age_s <= s.lost_timeout_s:
+        if estimate is not None and estimate.source is EstimateSource.VISION:
             fix_time = estimate.t - estimate.vision_age_s  # capture time of the newest fix in the estimate
             if fix_time > self._last_fix_time + 1e-9:
                 self._fresh_fixes += 1
@@ -162,9 +172,7 @@ class AutonomousLanding:
         if self.committed:
             return self._after_commit(t, estimate, inputs)
         if self.phase not in TERMINAL and inputs.battery_percent is not None and inputs.battery_percent < s.battery_min_percent:
-            self._enter(t, Phase.ABORT, f"battery {inputs.battery_percent:.0f} % below {s.battery_min_percent:.0f} %: landing where we are")
-            self._committed_at = self._land_at = t
-            return Guidance.land()
+            return self._land_here(t, estimate, f"battery {inputs.battery_percent:.0f} % below {s.battery_min_percent:.0f} %")
         try:
             return self._dispatch(t, estimate, inputs)
         finally:
@@ -184,13 +192,14 @@ class AutonomousLanding:
         return handler(t, estimate, inputs)
 
     def _unsafe_reason(self, estimate: FusedEstimate | None, check_cone: bool = True) -> str | None:
-        """Why continuing the approach is unsafe now, or None."""
+        """Why continuing the approach is unsafe now, or None. A pad out of view is not by itself: the
+        estimate's std says how long its prediction can be flown on."""
         s = self.settings
-        if estimate is None or estimate.vision_age_s > s.lost_timeout_s:
-            age = math.inf if estimate is None else estimate.vision_age_s
-            return f"target lost for {age:.2f} s (limit {s.lost_timeout_s} s)"
+        if estimate is None:
+            return "no pad estimate"
         if estimate.horizontal_std > s.max_horizontal_std:
-            return f"estimate std {estimate.horizontal_std:.3f} m above {s.max_horizontal_std} m"
+            age = "" if not math.isfinite(estimate.vision_age_s) else f", pad out of view {estimate.vision_age_s:.1f} s"
+            return f"estimate std {estimate.horizontal_std:.3f} m above {s.max_horizontal_std} m{age}"
         if check_cone and not self.inside_cone(estimate.position):
             x, y, z = (float(v) for v in estimate.position)
             return f"outside the {s.cone_half_angle_deg:.0f}° cone above the pad at ({x:.2f}, {y:.2f}, {z:.2f}) m"
@@ -203,7 +212,8 @@ class AutonomousLanding:
             self._enter(t, Phase.FALLBACK, f"{reason}; {s.max_go_arounds} go-arounds used up")
             return self._fallback(t, estimate, LandingInputs())
         base = estimate.position if estimate is not None else self._last_setpoint
-        target_z = max(float(base[2]) + s.go_around_climb, s.approach_height)
+        z = float(base[2])
+        target_z = max(z, min(z + s.go_around_climb, s.go_around_max_height), s.approach_height)
         self._go_around_target = (float(base[0]), float(base[1]), target_z)
         self._enter(t, Phase.GO_AROUND, reason)
         return self._setpoint(self._go_around_target)
@@ -312,14 +322,25 @@ class AutonomousLanding:
         assert estimate is not None
         offset = math.hypot(float(estimate.position[0]), float(estimate.position[1]))
         speed = math.hypot(float(estimate.velocity[0]), float(estimate.velocity[1]))
-        calm_deck = abs(estimate.deck_heave_rate) <= s.heave_rate_max
+        sure = estimate.horizontal_std <= s.final_max_std
+        # The deck's heave rate when the drone would touch it if it committed now (the descent is flown
+        # relative to the deck; contact some height / speed later).
+        contact_in = max(float(estimate.position[2]), 0.0) / s.final_descent_speed
+        rate_at_contact = self.heave.rate_in(estimate.deck_heave, estimate.deck_heave_rate, contact_in)
+        calm_deck = abs(rate_at_contact) <= s.heave_rate_max
         waited = t - self._final_entered >= s.final_wait_max_s
-        if offset <= s.final_radius and speed <= s.final_max_speed and (calm_deck or waited):
-            deck = "deck calm" if calm_deck else f"deck never calm in {s.final_wait_max_s:.0f} s"
+        if offset <= s.final_radius and speed <= s.final_max_speed and sure and (calm_deck or waited):
+            deck = "deck calm at contact" if calm_deck else f"deck never calm in {s.final_wait_max_s:.0f} s"
             self._committed_at = t
             self._touchdown_z = float(estimate.position[2])
             self.transitions.append(
-                Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"commit: centred {offset:.3f} m, speed {speed:.2f} m/s, heave rate {estimate.deck_heave_rate:+.2f} m/s ({deck})")
+                Transition(
+                    t,
+                    Phase.FINAL.value,
+                    Phase.FINAL.value,
+                    f"commit: centred {offset:.3f} m, std {estimate.horizontal_std:.3f} m, speed {speed:.2f} m/s, "
+                    f"heave rate {estimate.deck_heave_rate:+.2f} m/s now, {rate_at_contact:+.2f} m/s predicted at contact in {contact_in:.1f} s ({deck})",
+                )
             )
             return self._after_commit(t, estimate, inputs)
         return self._setpoint((0.0, 0.0, s.final_height))
@@ -332,6 +353,8 @@ class AutonomousLanding:
         to touchdown. A lost fix here does not stop the descent (at this
         height the pad is too close to see whole; the EKF bridges the last
         fraction of a second), but a missing estimate sends land at once.
+        Drifting beyond ``recentre_radius`` while still above the touchdown
+        height un-commits: back up to the final height to centre again.
         """
         s = self.settings
         assert self._committed_at is not None
@@ -341,14 +364,18 @@ class AutonomousLanding:
                 height = min(height, inputs.altitude)  # the ultrasound is the better judge of the last centimetres
             offset = None if estimate is None else math.hypot(float(estimate.position[0]), float(estimate.position[1]))
             low = height is not None and height <= s.touchdown_height
-            centred = offset is not None and offset <= s.touchdown_radius
-            if height is None or (low and centred) or t - self._committed_at >= s.final_descent_timeout_s:
+            if height is None or low or t - self._committed_at >= s.final_descent_timeout_s:
                 self._land_at = t
-                why = "no estimate" if height is None else (f"height {height:.2f} m, centred {offset:.3f} m" if low and centred else "final descent timed out")
+                why = "no estimate" if height is None else (f"height {height:.2f} m, centred {offset:.3f} m" if low else "final descent timed out")
                 self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"touchdown: land command ({why})"))
                 return Guidance.land()
+            assert offset is not None
+            if offset > s.recentre_radius and self.phase is Phase.FINAL:
+                self._committed_at = None
+                self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m, back to {s.final_height} m"))
+                self._last_tick = t
+                return self._setpoint((0.0, 0.0, s.final_height))
             dt = 0.0 if self._last_tick is None else max(0.0, min(t - self._last_tick, 0.2))
-            # Down to just below the touchdown height, then hold there until centred (or the timeout).
             self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, s.touchdown_height - 0.03)
             self._last_tick = t
             return self._setpoint((0.0, 0.0, self._touchdown_z), (0.0, 0.0, -s.final_descent_speed))
@@ -370,24 +397,40 @@ class AutonomousLanding:
             self._search_centre = np.zeros(2)
             self._enter(t, Phase.SEARCH, "climbed out without the pad in view")
             return self._search(t, estimate, inputs)
-        if t - self._entered > 10.0:
-            self._enter(t, Phase.FALLBACK, "go-around climb did not complete in 10 s")
+        if t - self._entered > s.go_around_timeout_s:
+            self._enter(t, Phase.FALLBACK, f"go-around climb did not complete in {s.go_around_timeout_s:.0f} s")
             return self._fallback(t, estimate, inputs)
         if estimate is None:
             return Guidance(GuidanceKind.MOVE, move=Move(0.0, 0.0, 0.5, 0.0))
         return self._setpoint(self._go_around_target)
 
+    def _land_here(self, t: float, estimate: FusedEstimate | None, why: str) -> Guidance:
+        """ABORT and land where the drone is — once it is over the deck; over the water (or unsure of it)
+        follow the pad estimate back over the deck first."""
+        self._enter(t, Phase.ABORT, f"{why}: landing where we are")
+        self._land_when_over_deck = why
+        return self._abort_hold(t, estimate, LandingInputs())
+
     def _abort_hold(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
-        return Guidance.hover()
+        s = self.settings
+        if self._land_when_over_deck is None:
+            return Guidance.hover()  # the operator's abort: the flight core holds here in SETPOINT mode
+        over = None if estimate is None else estimate.over_deck
+        if over is None or over >= s.land_deck_probability:
+            self._committed_at = self._land_at = t
+            self._land_when_over_deck = None
+            return Guidance.land()
+        assert estimate is not None
+        self._note(t, "to-deck", f"over the deck only with probability {over:.2f}: following the pad estimate back over it before landing")
+        z = max(float(estimate.position[2]), s.approach_height)
+        return self._setpoint((0.0, 0.0, z))
 
     def _fallback(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
         if t - self._entered >= s.fallback_timeout_s:
-            self._enter(t, Phase.ABORT, f"{s.fallback_timeout_s:.0f} s in FALLBACK without a landing: landing where we are")
-            self._committed_at = self._land_at = t
-            return Guidance.land()
+            return self._land_here(t, estimate, f"{s.fallback_timeout_s:.0f} s in FALLBACK without a landing")
         if estimate is None:
-            self._fallback_note(t, "hover", "no pad estimate at all: the drone's own hover until the timeout lands it")
+            self._note(t, "hover", "no pad estimate at all: the drone's own hover until the timeout lands it")
             return Guidance.hover()
         if self._fallback_z is None:
             self._fallback_z = min(max(float(estimate.position[2]), s.approach_height), s.search_height)
@@ -395,12 +438,12 @@ class AutonomousLanding:
             self._ramp_origin = np.array([float(estimate.position[0]), float(estimate.position[1]), self._fallback_z])
         std = estimate.horizontal_std
         if std <= s.fallback_max_std:
-            self._fallback_note(t, "hold", f"holding over the pad estimate (std {std:.2f} m)")
+            self._note(t, "hold", f"holding over the pad estimate (std {std:.2f} m)")
             self._spiral_started = None
             target = self._ramp(t, np.array([0.0, 0.0, self._fallback_z]), s.approach_speed)
             return self._setpoint(tuple(float(v) for v in target), tuple(float(v) for v in self._ramp_velocity))
         # The estimate has drifted too far to hold on: sweep a bounded spiral about where the pad should be.
-        self._fallback_note(t, "search", f"estimate std {std:.2f} m above {s.fallback_max_std} m: bounded search about the pad estimate")
+        self._note(t, "search", f"estimate std {std:.2f} m above {s.fallback_max_std} m: bounded search about the pad estimate")
         if self._spiral_started is None:
             self._spiral_started = t
         elapsed = t - self._spiral_started
@@ -412,19 +455,21 @@ class AutonomousLanding:
         self._ramp_origin = np.array([float(estimate.position[0]), float(estimate.position[1]), self._fallback_z])
         return self._setpoint((radius * math.cos(theta), radius * math.sin(theta), self._fallback_z))
 
-    def _fallback_note(self, t: float, mode: str, reason: str) -> None:
-        """Log FALLBACK's own changes of behaviour (hold / search / hover), once each time it changes.
+    def _note(self, t: float, mode: str, reason: str) -> None:
+        """Log FALLBACK's and ABORT's own changes of behaviour (hold / search / hover / back to the deck),
+        once each time it changes.
 
-        The first choice is added to the reason of the entry into FALLBACK
+        The first choice is added to the reason of the entry into the phase
         (made in the same tick, before anyone has read it): one line says why
         and what now.
         """
-        if mode == self._fallback_mode:
+        if mode == self._note_mode:
             return
-        first = self._fallback_mode is None and self.transitions and self.transitions[-1].to_state == Phase.FALLBACK.value
-        self._fallback_mode = mode
+        assert self.phase is not None
+        first = self._note_mode is None and self.transitions and self.transitions[-1].to_state == self.phase.value
+        self._note_mode = mode
         if first:
             entry = self.transitions[-1]
             self.transitions[-1] = Transition(entry.t, entry.from_state, entry.to_state, f"{entry.reason}; {reason}")
         else:
-            self.transitions.append(Transition(t, Phase.FALLBACK.value, Phase.FALLBACK.value, reason))
+            self.transitions.append(Transition(t, self.phase.value, self.phase.value, reason))

@@ -93,17 +93,22 @@ class LandingSettings(BaseModel):
     final_wait_max_s: float = Field(6.0, gt=0, description="s FINAL waits for a calm deck before committing anyway if all else is fine")
     final_descent_speed: float = Field(0.3, gt=0, description="m/s of the committed descent flown on the PID")
     final_descent_timeout_s: float = Field(3.0, gt=0, description="s; the committed descent sends land after this at the latest")
-    touchdown_height: float = Field(0.12, gt=0, description="m; the committed descent sends land below this height...")
-    touchdown_radius: float = Field(0.025, gt=0, description="m; ...once centred within this (else it holds there until the timeout)")
+    final_max_std: float = Field(gt=0, description="m; FINAL commits only while the estimate's horizontal std is below this")
+    touchdown_height: float = Field(0.12, gt=0, description="m; the committed descent sends land below this height")
+    recentre_radius: float = Field(gt=0, description="m; off-centre beyond this during the committed descent, still above touchdown_height → back to final_height to commit again")
     landed_confirm_s: float = Field(3.0, gt=0, description="s after the land command before LANDED is declared without navdata saying so")
-    lost_timeout_s: float = Field(1.0, gt=0, description="s without a fresh fix during approach/descent → GO_AROUND")
-    max_horizontal_std: float = Field(0.15, gt=0, description="m; estimate std beyond this → GO_AROUND")
+    max_horizontal_std: float = Field(0.15, gt=0, description="m; estimate std beyond this → GO_AROUND (a lost pad is ridden out on the prediction until then)")
     cone_half_angle_deg: float = Field(35.0, gt=0, lt=90, description="the drone must stay inside this cone above the pad")
     cone_min_radius: float = Field(0.5, gt=0, description="m; the cone's radius at the pad (so low hovering is not an abort)")
     go_around_climb: float = Field(1.0, gt=0, description="m climbed on GO_AROUND")
+    go_around_max_height: float = Field(gt=0, description="m; GO_AROUND climbs no higher than this (nor ever down): the view is wide enough there")
+    go_around_timeout_s: float = Field(gt=0, description="s; a go-around climb not done by then → FALLBACK")
     max_go_arounds: int = Field(3, ge=0, description="after this many go-arounds → FALLBACK")
     fallback_max_std: float = Field(0.5, gt=0, description="m; FALLBACK holds over the pad estimate while its std is below this, else searches about it")
     fallback_timeout_s: float = Field(20.0, gt=0, description="s in FALLBACK before landing where the drone is (PX4's precision-landing fallback)")
+    land_deck_probability: float = Field(
+        gt=0, lt=1, description="FALLBACK and ABORT land only this surely over the deck (by the estimate); else they follow the pad estimate back over it first"
+    )
     battery_min_percent: float = Field(15.0, ge=0, le=100, description="below this during approach → ABORT (land now, here)")
 
 

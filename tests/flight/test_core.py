@@ -151,16 +151,16 @@ def test_external_velocity_expires_and_is_limited(settings):
 def test_autoland_vision_loss_never_lands_blind(settings):
     core, t = hovering_core(settings, position=(0.0, 0.0, 1.0))
     core.start_landing("autonomous", t)
-    # Vision stops; navdata continues with the drone "descending".
+    # Vision stops; navdata continues. The prediction is flown on until its std has grown too large.
     sent_land = False
-    for _ in range(150):
+    for _ in range(300):
         core.on_navdata(nav(t), t)
         a = core.tick(t)
         sent_land |= a.land
         t += 1 / 30
     assert not sent_land
     planner = [tr for tr in core.transitions if tr.kind == "planner"]
-    assert any(tr.to_state == "GO_AROUND" and "lost" in tr.reason for tr in planner)
+    assert any(tr.to_state == "GO_AROUND" and "pad out of view" in tr.reason for tr in planner)
 
 
 def test_autoland_lands_when_centred_and_low(settings):

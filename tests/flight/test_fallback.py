@@ -16,17 +16,16 @@ from daemon.control.guidance import GuidanceKind
 from daemon.control.landing import AutonomousLanding, LandingInputs, Phase
 from daemon.eval.landing import SCENARIO, run_once
 from drivers.simulator.scenario import load_scenario
-from tests.flight.test_landing import Fake, run
+from tests.flight.test_landing import Fake, landing_planner, run
 
 
 def _fallback_planner(settings, **update):
-    planner = AutonomousLanding(settings.landing.model_copy(update={"search_timeout_s": 1.0, **update}))
-    return planner
+    return landing_planner(settings, search_timeout_s=1.0, **update)
 
 
 def test_fallback_flies_back_over_the_pad_and_lands_after_the_timeout(settings):
     planner = _fallback_planner(settings, fallback_timeout_s=10.0)
-    drone = Fake([1.5, -1.0, 3.0], std=0.05)
+    drone = Fake([1.5, -1.0, 3.0], std=0.05, drift=0.0)  # the EKF bridging with a steady std
     drone.vision = False  # the estimate is there (EKF bridging), no fresh fixes: search times out
     drone.last_fix = -5.0
     t, g = run(planner, drone, 1.5)
@@ -42,7 +41,7 @@ def test_fallback_flies_back_over_the_pad_and_lands_after_the_timeout(settings):
 
 def test_fallback_with_an_unsure_estimate_searches_a_bounded_spiral(settings):
     planner = _fallback_planner(settings, fallback_timeout_s=60.0)
-    drone = Fake([0.5, 0.0, 3.0], std=2.0)  # dead reckoning long past any fix
+    drone = Fake([0.5, 0.0, 3.0], std=2.0, drift=0.0)  # dead reckoning long past any fix (its std set by hand)
     drone.vision = False
     drone.last_fix = -30.0
     t, _ = run(planner, drone, 1.5)

@@ -5,21 +5,32 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from daemon.control.guidance import GuidanceKind
 from daemon.control.landing import AutonomousLanding, LandingInputs, Phase
 from estimation.fused import EstimateSource, FusedEstimate
+from estimation.heave import HeavePredictor
 
 DT = 1 / 30
 
 
-class Fake:
-    """A perfect follower with a steady stream of fresh fixes (age cycling like a 15 Hz camera)."""
+def landing_planner(settings, **update) -> AutonomousLanding:
+    """The autonomous planner of ``config.toml``'s [landing] (with ``update`` applied)."""
+    return AutonomousLanding(settings.landing.model_copy(update=update), HeavePredictor(settings.ekf.heave_period_s))
 
-    def __init__(self, position, std=0.01):
+
+class Fake:
+    """A perfect follower with a steady stream of fresh fixes (age cycling like a 15 Hz camera); without fixes
+    its std grows like dead reckoning's, ``drift`` m per second of the pad out of view."""
+
+    def __init__(self, position, std=0.01, drift=0.05):
         self.position = np.array(position, dtype=float)
         self.std = std
+        self.drift = drift
+        self.heave = 0.0
         self.heave_rate = 0.0
+        self.over_deck = 1.0
         self.vision = True
         self.last_fix = 0.0
 
@@ -27,8 +38,10 @@ class Fake:
         if self.vision and t - self.last_fix >= 1 / 15 - 1e-9:
             self.last_fix = t
         source = EstimateSource.VISION if t - self.last_fix < 0.5 else EstimateSource.DEAD_RECKONING
-        cov = np.eye(7) * self.std**2
-        return FusedEstimate(t, self.position.copy(), np.zeros(3), 0.0, cov, source, t - self.last_fix, deck_heave_rate=self.heave_rate)
+        cov = np.eye(7) * (self.std + self.drift * max(0.0, t - self.last_fix - 1 / 15)) ** 2
+        return FusedEstimate(
+            t, self.position.copy(), np.zeros(3), 0.0, cov, source, t - self.last_fix, deck_heave=self.heave, deck_heave_rate=self.heave_rate, over_deck=self.over_deck
+        )
 
 
 def run(planner, drone, seconds, t0=0.0, follow=True, inputs=LandingInputs(), until=None):
@@ -52,7 +65,7 @@ def phases(planner):
 
 
 def test_nominal_landing_goes_through_every_phase(settings):
-    planner = AutonomousLanding(settings.landing)
+    planner = landing_planner(settings)
     drone = Fake([1.0, 2.0, 3.5])
     t, g = run(planner, drone, 60, until=lambda p, g: g.kind is GuidanceKind.LAND)
     assert g.kind is GuidanceKind.LAND
@@ -67,7 +80,7 @@ def test_nominal_landing_goes_through_every_phase(settings):
 
 
 def test_search_when_pad_not_in_view_then_acquire(settings):
-    planner = AutonomousLanding(settings.landing)
+    planner = landing_planner(settings)
     drone = Fake([0.5, 0.5, 2.0])
     drone.vision = False
     drone.last_fix = -10.0
@@ -81,7 +94,7 @@ def test_search_when_pad_not_in_view_then_acquire(settings):
 
 
 def test_descend_only_while_centred(settings):
-    planner = AutonomousLanding(settings.landing)
+    planner = landing_planner(settings)
     drone = Fake([0.0, 0.0, 2.0])
     t, _ = run(planner, drone, 3.0, until=lambda p, g: p.phase is Phase.DESCEND)
     assert planner.phase is Phase.DESCEND
@@ -96,20 +109,32 @@ def test_descend_only_while_centred(settings):
 
 
 def _descending(settings):
-    planner = AutonomousLanding(settings.landing)
+    planner = landing_planner(settings)
     drone = Fake([0.0, 0.0, 2.0])
     t, _ = run(planner, drone, 10.0, until=lambda p, g: p.phase is Phase.DESCEND)
     t, _ = run(planner, drone, 1.0, t0=t)
     return planner, drone, t
 
 
-def test_target_lost_during_descent_goes_around_never_lands(settings):
+def test_a_short_loss_is_ridden_out_on_the_prediction(settings):
+    planner, drone, t = _descending(settings)
+    z = drone.position[2]
+    drone.vision = False
+    t, g = run(planner, drone, 1.0, t0=t)  # std 0.01 + 0.05/s: well inside max_horizontal_std
+    assert planner.phase is Phase.DESCEND and "GO_AROUND" not in phases(planner)
+    assert drone.position[2] < z - 0.2  # still descending on the prediction
+    drone.vision = True
+    run(planner, drone, 0.5, t0=t)
+    assert planner.phase is Phase.DESCEND
+
+
+def test_target_lost_during_descent_goes_around_when_the_std_allows_no_more_never_lands(settings):
     planner, drone, t = _descending(settings)
     drone.vision = False
-    t, g = run(planner, drone, 3.0, t0=t)
+    t, g = run(planner, drone, 4.0, t0=t)
     assert "GO_AROUND" in phases(planner)
     reason = next(tr.reason for tr in planner.transitions if tr.to_state == "GO_AROUND")
-    assert "target lost" in reason
+    assert f"above {settings.landing.max_horizontal_std} m, pad out of view" in reason
     assert all(tr.to_state != "LANDED" for tr in planner.transitions) and not planner.committed
     assert g.kind is not GuidanceKind.LAND
 
@@ -160,7 +185,7 @@ def test_battery_low_aborts_and_lands_here(settings):
 
 
 def test_final_waits_for_a_calm_deck(settings):
-    planner = AutonomousLanding(settings.landing)
+    planner = landing_planner(settings)
     drone = Fake([0.0, 0.0, 1.0])
     drone.heave_rate = 0.3  # deck moving fast
     t, g = run(planner, drone, 20.0, until=lambda p, g: p.phase is Phase.FINAL)
@@ -172,8 +197,61 @@ def test_final_waits_for_a_calm_deck(settings):
     assert "deck calm" in planner.transitions[-1].reason
 
 
+def test_final_commits_for_a_calm_deck_at_contact_not_now(settings):
+    """The commit is timed so that the deck is calm when the drone reaches it, ~height/descent speed later."""
+    s = settings.landing
+    w = 2 * math.pi / settings.ekf.heave_period_s
+    contact_in = s.final_height / s.final_descent_speed
+    planner = landing_planner(settings)
+    drone = Fake([0.0, 0.0, 1.0])
+    drone.heave, drone.heave_rate = 0.6, 0.0  # at the crest now: falling fast by the time of contact
+    t, g = run(planner, drone, 20.0, until=lambda p, g: p.phase is Phase.FINAL)
+    t, g = run(planner, drone, 1.0, t0=t, follow=False)
+    assert not planner.committed
+    phase = math.pi / 2 - w * contact_in  # the crest comes at contact: rising fast now
+    drone.heave, drone.heave_rate = 0.6 * math.sin(phase), 0.6 * w * math.cos(phase)
+    assert drone.heave_rate > 3 * s.heave_rate_max
+    t, g = run(planner, drone, 0.1, t0=t, follow=False)
+    assert planner.committed and "deck calm at contact" in planner.transitions[-1].reason
+
+
+def test_a_committed_descent_that_drifts_off_centre_goes_back_up_to_centre_again(settings):
+    planner = landing_planner(settings)
+    drone = Fake([0.0, 0.0, 1.0])
+    t, g = run(planner, drone, 30.0, until=lambda p, g: p.committed)
+    assert planner.committed
+    drone.position[:2] = [settings.landing.recentre_radius + 0.02, 0.0]  # a gust, still well above the deck
+    t, g = run(planner, drone, 0.1, t0=t, follow=False)
+    assert not planner.committed and "re-centring" in planner.transitions[-1].reason
+    assert g.setpoint.position == (0.0, 0.0, settings.landing.final_height)
+    t, g = run(planner, drone, 30.0, t0=t, until=lambda p, g: g.kind is GuidanceKind.LAND)
+    assert g.kind is GuidanceKind.LAND and math.hypot(*drone.position[:2]) < settings.landing.final_radius
+
+
+def test_go_around_climbs_a_bounded_height_and_never_down(settings):
+    s = settings.landing
+    for start_z, expected in ((2.0, 3.0), (s.go_around_max_height - 0.3, s.go_around_max_height), (8.0, 8.0)):
+        planner = landing_planner(settings)
+        drone = Fake([3.0, 0.0, start_z], std=0.5)  # too unsure: goes around at once
+        _, g = run(planner, drone, 0.02, follow=False)  # one tick
+        assert planner.phase is Phase.GO_AROUND
+        assert g.setpoint.position[2] == pytest.approx(max(expected, s.approach_height))
+
+
+def test_low_battery_over_the_water_follows_the_pad_back_over_the_deck_before_landing(settings):
+    planner, drone, t = _descending(settings)
+    drone.position[:2] = [0.0, 0.4]
+    drone.over_deck = 0.3  # the estimate says: probably over the water
+    t, g = run(planner, drone, 0.1, t0=t, follow=False, inputs=LandingInputs(battery_percent=5.0))
+    assert planner.phase is Phase.ABORT and g.kind is GuidanceKind.SETPOINT
+    assert g.setpoint.position[:2] == (0.0, 0.0) and "back over it before landing" in planner.transitions[-1].reason
+    drone.over_deck = 1.0
+    _, g = run(planner, drone, 0.1, t0=t, inputs=LandingInputs(battery_percent=5.0))
+    assert g.kind is GuidanceKind.LAND
+
+
 def test_search_timeout_falls_back(settings):
-    planner = AutonomousLanding(settings.landing.model_copy(update={"search_timeout_s": 2.0}))
+    planner = landing_planner(settings, search_timeout_s=2.0)
     drone = Fake([0.0, 0.0, 2.0])
     drone.vision = False
     drone.last_fix = -10.0
