@@ -151,6 +151,12 @@ class AutonomousLanding:
         s = self.settings
         return s.acceptance_radius + s.acceptance_radius_per_m * max(height, 0.0)
 
+    def max_std(self, height: float) -> float:
+        """The horizontal std the approach tolerates at ``height``: the higher, the wider the view and the
+        acceptance radius, so the longer a pad out of view can be flown on the prediction."""
+        s = self.settings
+        return s.max_horizontal_std + s.max_horizontal_std_per_m * max(height, 0.0)
+
     def inside_cone(self, position: np.ndarray) -> bool:
         s = self.settings
         radius = s.cone_min_radius + math.tan(math.radians(s.cone_half_angle_deg)) * max(float(position[2]), 0.0)
@@ -197,9 +203,10 @@ class AutonomousLanding:
         s = self.settings
         if estimate is None:
             return "no pad estimate"
-        if estimate.horizontal_std > s.max_horizontal_std:
+        limit = self.max_std(float(estimate.position[2]))
+        if estimate.horizontal_std > limit:
             age = "" if not math.isfinite(estimate.vision_age_s) else f", pad out of view {estimate.vision_age_s:.1f} s"
-            return f"estimate std {estimate.horizontal_std:.3f} m above {s.max_horizontal_std} m{age}"
+            return f"estimate std {estimate.horizontal_std:.3f} m above {limit:.2f} m{age}"
         if check_cone and not self.inside_cone(estimate.position):
             x, y, z = (float(v) for v in estimate.position)
             return f"outside the {s.cone_half_angle_deg:.0f}° cone above the pad at ({x:.2f}, {y:.2f}, {z:.2f}) m"
@@ -239,7 +246,7 @@ class AutonomousLanding:
 
     def _search(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
-        if estimate is not None and self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= s.max_horizontal_std:
+        if estimate is not None and self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= self.max_std(float(estimate.position[2])):
             self._approach_z = max(float(estimate.position[2]), s.approach_height)
             self._enter(t, Phase.HORIZONTAL_APPROACH, f"pad acquired ({self._fresh_fixes} consecutive fixes)")
             return self._approach(t, estimate, inputs)
@@ -390,7 +397,7 @@ class AutonomousLanding:
         s = self.settings
         assert self._go_around_target is not None
         if estimate is not None and float(estimate.position[2]) >= self._go_around_target[2] - 0.15:
-            if self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= s.max_horizontal_std:
+            if self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= self.max_std(float(estimate.position[2])):
                 self._approach_z = max(float(estimate.position[2]), s.approach_height)
                 self._enter(t, Phase.HORIZONTAL_APPROACH, "climbed out and the pad is in view")
                 return self._approach(t, estimate, inputs)

@@ -134,7 +134,9 @@ def test_target_lost_during_descent_goes_around_when_the_std_allows_no_more_neve
     t, g = run(planner, drone, 4.0, t0=t)
     assert "GO_AROUND" in phases(planner)
     reason = next(tr.reason for tr in planner.transitions if tr.to_state == "GO_AROUND")
-    assert f"above {settings.landing.max_horizontal_std} m, pad out of view" in reason
+    assert "estimate std" in reason and "pad out of view" in reason
+    s = settings.landing  # the tolerated std widens with height, as the view and the acceptance radius do
+    assert planner.max_std(0.0) == s.max_horizontal_std and planner.max_std(8.0) == pytest.approx(s.max_horizontal_std + 8.0 * s.max_horizontal_std_per_m)
     assert all(tr.to_state != "LANDED" for tr in planner.transitions) and not planner.committed
     assert g.kind is not GuidanceKind.LAND
 
@@ -232,7 +234,7 @@ def test_go_around_climbs_a_bounded_height_and_never_down(settings):
     s = settings.landing
     for start_z, expected in ((2.0, 3.0), (s.go_around_max_height - 0.3, s.go_around_max_height), (8.0, 8.0)):
         planner = landing_planner(settings)
-        drone = Fake([3.0, 0.0, start_z], std=0.5)  # too unsure: goes around at once
+        drone = Fake([3.0, 0.0, start_z], std=1.0)  # too unsure at any of these heights: goes around at once
         _, g = run(planner, drone, 0.02, follow=False)  # one tick
         assert planner.phase is Phase.GO_AROUND
         assert g.setpoint.position[2] == pytest.approx(max(expected, s.approach_height))
