@@ -128,7 +128,8 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
     at = AtEncoder()
     core = FlightCore(settings, estimator=estimator)  # type: ignore[arg-type]
     link = {"takeoff": True}  # the scenario starts flying: as if the take-off REF had been held
-    setup = [at.config("general:navdata_demo", "TRUE"), at.config("video:video_channel", "1")]
+    # The navdata mode the driver asks for ([driver] navdata_demo: 15 Hz demo or 200 Hz full), then the bottom camera.
+    setup = [at.config("general:navdata_demo", "TRUE" if settings.driver.navdata_demo else "FALSE"), at.config("video:video_channel", "1")]
     if settings.driver.drone_config.apply:  # as the driver does after its handshake: PCMD ±1 then means what the core assumes
         setup += [at.config(key, value) for key, value in settings.driver.drone_config.at_values().items()]
     setup.append(at.ctrl(5, 0))
@@ -219,6 +220,7 @@ def _run_job(job: tuple) -> RunResult:
 
 def summarise(runs: list[RunResult], pad_radius: float) -> dict:
     errors = [r.touchdown_error_m for r in runs if r.touchdown_error_m is not None]
+    estimate_errors = [r.estimate_error_m for r in runs if r.estimate_error_m is not None]
     on_pad = sum(r.on_pad for r in runs)
     return {
         "runs": len(runs),
@@ -228,6 +230,7 @@ def summarise(runs: list[RunResult], pad_radius: float) -> dict:
         "outside_pad": sum(1 for r in runs if r.landed and not r.on_pad),
         "median_error_m": statistics.median(errors) if errors else None,
         "max_error_m": max(errors) if errors else None,
+        "median_estimate_error_m": statistics.median(estimate_errors) if estimate_errors else None,  # the filter's, at the land command
         "mean_time_s": statistics.fmean([r.time_s for r in runs if r.time_s is not None]) if errors else None,
         "pad_radius_m": pad_radius,
         "targets": {"on_pad_percent": 95.0, "median_error_m": 0.05, "outside_pad": 0},
