@@ -36,7 +36,6 @@ from estimation.dead_reckoning import DeadReckoning
 from estimation.ekf import PadEkf
 from estimation.frames import rot_z, wrap_angle
 from estimation.fused import EstimateSource, FusedEstimate, InertialSample, VisionFix
-from estimation.heave import HeavePredictor
 from estimation.vision_types import PoseEstimate, VisionResult
 
 PlannerName = Literal["autonomous", "thesis"]
@@ -212,7 +211,7 @@ class FlightCore:
         if self.mode is Mode.EMERGENCY:
             raise CommandRejected("in EMERGENCY: take off again first")
         if planner == "autonomous":
-            self.planner = AutonomousLanding(self.settings.landing, HeavePredictor(self.settings.ekf.heave_period_s))
+            self.planner = AutonomousLanding(self.settings.landing)
         elif planner == "thesis":
             self.planner = ThesisPlanner(self.settings.planner)
         else:
@@ -469,14 +468,15 @@ class FlightCore:
         if not isinstance(self.planner, AutonomousLanding):
             return self.controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
         move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
-        return self._with_deck_heave(move, estimate), "", False
+        return self._with_climb_feedforward(move, self.setpoint, estimate), "", False
 
-    def _with_deck_heave(self, move: Move, estimate: FusedEstimate) -> Move:
-        """Add the deck's heave rate to the climb command (gaz is a vertical-speed set-point): the set-point is a
-        height over the deck, so the drone rises and sinks with it instead of waiting for the error to grow
-        (a 0.6 m heave would otherwise lift the deck into a drone holding 0.35 m over it)."""
+    def _with_climb_feedforward(self, move: Move, setpoint: Setpoint, estimate: FusedEstimate) -> Move:
+        """Gaz is a vertical-speed set-point: add the one the set-point asks for in the world — its own rate over
+        the deck plus the deck's heave rate — instead of waiting for the height error to grow. The autonomous
+        planner's heights are over the deck's mean level, so in a swell this is its own climb or sink only and
+        the drone holds still while the deck heaves below it; the touchdown is timed for a calm moment."""
         vz_max = self.settings.driver.drone_config.vz_max
-        gaz = max(-1.0, min(1.0, move.gaz + estimate.deck_heave_rate / vz_max))
+        gaz = max(-1.0, min(1.0, move.gaz + (setpoint.velocity[2] + estimate.deck_heave_rate) / vz_max))
         return Move(move.roll, move.pitch, gaz, move.yaw)
 
     # ---- snapshot & helpers ---------------------------------------------------------

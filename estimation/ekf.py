@@ -1,9 +1,10 @@
 """Extended Kalman filter fusing vision fixes with navdata (thesis §6.1 future work).
 
-State (11): drone position ``px, py`` in the pad frame, drone altitude ``zd``
+State (15): drone position ``px, py`` in the pad frame, drone altitude ``zd``
 above the deck's *mean* level, velocities ``vx, vy, vzd``, yaw ``psi`` in the
-pad frame, deck heave ``h`` and its rate ``hv`` (a lightly damped oscillator,
-so the filter can predict when the deck is about to stop rising), and a
+pad frame, deck heave ``h`` and its rate ``hv`` (a lightly damped oscillator
+whose squared angular frequency ``w2`` is learnt too, so the filter can predict
+when the deck is about to stop rising whatever the sea's period), and a
 pad-frame bias ``bx, by`` of the optical-flow velocity (the sensor's own), and the
 ship's motion over the water: the pad's horizontal velocity ``sx, sy`` through
 the water (in the pad frame) and the pad frame's rate of turn ``r``.
@@ -42,8 +43,8 @@ from estimation.deck import DeckGeometry
 from estimation.frames import wrap_angle
 from estimation.fused import EstimateSource, FusedEstimate, InertialSample, VisionFix
 
-N_STATE = 14
-PX, PY, ZD, VX, VY, VZD, PSI, H, HV, BX, BY, SX, SY, TURN = range(N_STATE)
+N_STATE = 15
+PX, PY, ZD, VX, VY, VZD, PSI, H, HV, BX, BY, SX, SY, TURN, W2 = range(N_STATE)
 
 
 class EkfSettings(BaseModel):
@@ -53,7 +54,10 @@ class EkfSettings(BaseModel):
     accel_noise: float = Field(gt=0, description="m/s² white horizontal acceleration density of the drone")
     accel_noise_z: float = Field(gt=0, description="m/s² white vertical acceleration density of the drone")
     yaw_noise: float = Field(gt=0, description="rad/√s random walk of yaw beyond the IMU's increments")
-    heave_period_s: float = Field(gt=0, description="assumed natural period of the deck heave")
+    heave_period_s: float = Field(gt=0, description="prior of the deck heave's period (learnt in flight)")
+    heave_period_std_s: float = Field(gt=0, description="s, prior std of the heave period")
+    heave_period_drift: float = Field(gt=0, description="s/√s random walk of the heave period (the sea changing)")
+    heave_period_range_s: tuple[float, float] = Field(description="s, (shortest, longest) heave period the estimate is kept within")
     heave_damping: float = Field(ge=0, description="damping ratio of the heave oscillator model")
     heave_noise: float = Field(gt=0, description="m/s² white acceleration density driving the heave")
     bias_noise: float = Field(gt=0, description="m/s/√s random walk of the optical-flow velocity bias")
@@ -145,9 +149,8 @@ class PadEkf:
         self._altitude: tuple[float, float] | None = None  # (t, body height over the deck by ultrasound)
         self._latest_nav: InertialSample | None = None
         self._nav_rejects = 0  # consecutive gated-out navdata velocity/altitude updates
-        omega = 2.0 * math.pi / settings.heave_period_s
-        self._omega2 = omega * omega
-        self._two_zeta_omega = 2.0 * settings.heave_damping * omega
+        lo, hi = settings.heave_period_range_s
+        self._w2_range = ((2.0 * math.pi / hi) ** 2, (2.0 * math.pi / lo) ** 2)
 
     # ---- public API -------------------------------------------------------------
 
@@ -262,6 +265,7 @@ class PadEkf:
             deck_heave=float(x[H]),
             deck_heave_rate=float(x[HV]),
             deck_heave_std=float(math.sqrt(max(p[H, H], 0.0))),
+            deck_heave_period_s=float(2.0 * math.pi / math.sqrt(x[W2])),
             ship_velocity=np.array([x[SX], x[SY]]),
             ship_velocity_covariance=p[SX : SY + 1, SX : SY + 1].copy(),
             ship_turn_rate=float(x[TURN]),
@@ -285,7 +289,9 @@ class PadEkf:
             p[i, i] = s.initial_velocity_std**2
         p[H, H] = s.initial_heave_std**2
         p[H, ZD] = p[ZD, H] = s.initial_heave_std**2  # zd - h is what vision measured
-        p[HV, HV] = (s.initial_heave_std * math.sqrt(self._omega2)) ** 2
+        x[W2] = (2.0 * math.pi / s.heave_period_s) ** 2
+        p[HV, HV] = s.initial_heave_std**2 * x[W2]
+        p[W2, W2] = _w2_std(s.heave_period_s, s.heave_period_std_s) ** 2
         p[BX, BX] = p[BY, BY] = s.initial_bias_std**2
         p[SX, SX] = p[SY, SY] = s.initial_ship_velocity_std**2
         p[TURN, TURN] = s.initial_ship_turn_std**2
@@ -296,6 +302,10 @@ class PadEkf:
             x[VX], x[VY], x[VZD] = c * v[0] - sn * v[1], sn * v[0] + c * v[1], v[2]  # the ship's velocity is 0 a priori
             self._imu_yaw = nav.yaw
         if self._x is not None:
+            # A restart on vision redoes the drone's pose; what was learnt of the ship and the sea stays.
+            keep = [SX, SY, TURN, W2]
+            x[keep] = self._x[keep]
+            p[np.ix_(keep, keep)] = self._p[np.ix_(keep, keep)]
             self._counts["reinitialised"] += 1
         self._x, self._p, self._t = x, p, fix.t
         self._last_vision_t = fix.t
@@ -320,10 +330,18 @@ class PadEkf:
         f = np.eye(N_STATE)
         f[PX, VX] = f[PY, VY] = f[ZD, VZD] = dt
         f[H, HV] = dt
-        f[HV, H] = -self._omega2 * dt
-        f[HV, HV] = 1.0 - self._two_zeta_omega * dt
+        # Heave: ḣv = −w2·h − 2ζ√w2·ḣ, nonlinear in the learnt w2.
+        w2 = float(x[W2])
+        w = math.sqrt(w2)
+        heave_accel = -w2 * x[H] - 2.0 * s.heave_damping * w * x[HV]
+        f[HV, H] = -w2 * dt
+        f[HV, HV] = 1.0 - 2.0 * s.heave_damping * w * dt
+        f[HV, W2] = (-x[H] - s.heave_damping * x[HV] / w) * dt
         f[PSI, TURN] = -dt  # the IMU's yaw is the world's; the pad frame turns with the ship
+        hv = x[HV] + heave_accel * dt
         x = f @ x
+        x[HV] = hv
+        x[W2] = min(max(x[W2], self._w2_range[0]), self._w2_range[1])
         x[PSI] = wrap_angle(float(x[PSI]) + delta_yaw)
         q = np.zeros((N_STATE, N_STATE))
         for pos, vel, density in ((PX, VX, s.accel_noise), (PY, VY, s.accel_noise), (ZD, VZD, s.accel_noise_z), (H, HV, s.heave_noise)):
@@ -335,6 +353,7 @@ class PadEkf:
         q[BX, BX] = q[BY, BY] = s.bias_noise**2 * dt
         q[SX, SX] = q[SY, SY] = s.ship_velocity_noise**2 * dt
         q[TURN, TURN] = s.ship_turn_noise**2 * dt
+        q[W2, W2] = _w2_std(2.0 * math.pi / w, s.heave_period_drift) ** 2 * dt
         return x, f @ p @ f.T + q
 
     def _predict_to(self, t: float, delta_yaw: float) -> None:
@@ -515,6 +534,11 @@ class PadEkf:
         if len(self._rejected) < s.reinit_after_rejects or self._rejected[-1].t - self._rejected[0].t < s.reinit_after_s:
             return False
         return _cluster(self._rejected[-s.init_fixes :], s.init_fixes, s.reinit_spread)
+
+
+def _w2_std(period_s: float, period_std_s: float) -> float:
+    """The std of w2 = (2π/T)² for a std of T (first order: |dw2/dT| = 2(2π)²/T³)."""
+    return 2.0 * (2.0 * math.pi) ** 2 / period_s**3 * period_std_s
 
 
 def _cluster(fixes: list[VisionFix], needed: int, spread: float) -> bool:

@@ -54,7 +54,8 @@ class FusedEstimate:
     ``covariance`` is 7×7 over (x, y, z, vx, vy, vz, yaw). ``vision_age_s`` is
     the time since the capture of the last image that produced a fix
     (``inf`` before the first one). ``deck_heave``/``deck_heave_rate`` are the
-    deck's vertical offset/velocity from its mean level, when tracked.
+    deck's vertical offset/velocity from its mean level, when tracked, and
+    ``deck_heave_period_s`` the period of its swell.
     ``ship_velocity`` (pad frame, with its 2×2 covariance) and ``ship_turn_rate``
     are the pad's motion through the water; ``over_deck`` the probability that
     the drone is over the deck (None when the estimator does not know).
@@ -70,6 +71,7 @@ class FusedEstimate:
     deck_heave: float = 0.0
     deck_heave_rate: float = 0.0
     deck_heave_std: float = 0.0
+    deck_heave_period_s: float = math.inf  # inf: the estimator does not model the heave
     ship_velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
     ship_velocity_covariance: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
     ship_turn_rate: float = 0.0

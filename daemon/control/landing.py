@@ -45,7 +45,7 @@ from daemon.control.guidance import Guidance, GuidanceKind, Transition
 from daemon.control.pid import Move, Setpoint
 from daemon.control.settings import LandingSettings
 from estimation.fused import EstimateSource, FusedEstimate
-from estimation.heave import HeavePredictor
+from estimation.heave import amplitude, contact_in, heave_in
 
 
 class Phase(str, enum.Enum):
@@ -75,9 +75,8 @@ class LandingInputs:
 class AutonomousLanding:
     name = "autonomous"
 
-    def __init__(self, settings: LandingSettings, heave: HeavePredictor) -> None:
+    def __init__(self, settings: LandingSettings) -> None:
         self.settings = settings
-        self.heave = heave
         self.phase: Phase | None = None
         self.transitions: list[Transition] = []
         self._entered = 0.0
@@ -105,6 +104,7 @@ class AutonomousLanding:
         self._ramp_t: float | None = None
         self._ramp_origin = np.zeros(3)
         self._ramp_velocity = np.zeros(3)
+        self._deck = (0.0, 0.0)  # the deck's heave and heave rate this tick: set-point heights are over its mean level
 
     # ---- bookkeeping -----------------------------------------------------------
 
@@ -138,7 +138,7 @@ class AutonomousLanding:
         acquired = estimate is not None and estimate.source is EstimateSource.VISION
         if acquired:
             assert estimate is not None
-            self._approach_z = max(float(estimate.position[2]), self.settings.approach_height)
+            self._approach_z = max(_height(estimate), self.settings.approach_height)
             self._enter(t, Phase.HORIZONTAL_APPROACH, "landing started with the pad in view")
         else:
             self._enter(t, Phase.SEARCH, "landing started without a fresh vision fix")
@@ -168,6 +168,7 @@ class AutonomousLanding:
         s = self.settings
         if self.phase is None:
             self.start(t, estimate)
+        self._deck = (0.0, 0.0) if estimate is None else (estimate.deck_heave, estimate.deck_heave_rate)
         if estimate is not None and estimate.source is EstimateSource.VISION:
             fix_time = estimate.t - estimate.vision_age_s  # capture time of the newest fix in the estimate
             if fix_time > self._last_fix_time + 1e-9:
@@ -219,7 +220,7 @@ class AutonomousLanding:
             self._enter(t, Phase.FALLBACK, f"{reason}; {s.max_go_arounds} go-arounds used up")
             return self._fallback(t, estimate, LandingInputs())
         base = estimate.position if estimate is not None else self._last_setpoint
-        z = float(base[2])
+        z = _height(estimate) if estimate is not None else float(base[2])
         target_z = max(z, min(z + s.go_around_climb, s.go_around_max_height), s.approach_height)
         self._go_around_target = (float(base[0]), float(base[1]), target_z)
         self._enter(t, Phase.GO_AROUND, reason)
@@ -241,13 +242,18 @@ class AutonomousLanding:
         return self._ramp_point
 
     def _setpoint(self, position: tuple[float, float, float], velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Guidance:
+        """A set-point whose height is over the deck's *mean* level, as the controller's pad-frame set-point
+        (height over the heaving deck now): the drone holds still in the swell instead of chasing it."""
         self._last_setpoint = np.array(position, dtype=float)
-        return Guidance.to(Setpoint(position, 0.0, velocity))
+        heave, rate = self._deck
+        x, y, z = position
+        vx, vy, vz = velocity
+        return Guidance.to(Setpoint((x, y, z - heave), 0.0, (vx, vy, vz - rate)))
 
     def _search(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
         if estimate is not None and self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= self.max_std(float(estimate.position[2])):
-            self._approach_z = max(float(estimate.position[2]), s.approach_height)
+            self._approach_z = max(_height(estimate), s.approach_height)
             self._enter(t, Phase.HORIZONTAL_APPROACH, f"pad acquired ({self._fresh_fixes} consecutive fixes)")
             return self._approach(t, estimate, inputs)
         if t - self._search_started > s.search_timeout_s:
@@ -261,10 +267,10 @@ class AutonomousLanding:
         if self._spiral_started is None:
             self._spiral_started = t
         if self._search_z is None:
-            self._search_z = max(s.search_height, float(reference.position[2]))
+            self._search_z = max(s.search_height, _height(reference))
         # Climb first (a wider view), then an Archimedean spiral r = pitch · θ / 2π at constant path speed
         # about the pad's estimated position, or about where the search began when the pad was never seen.
-        if float(reference.position[2]) < self._search_z - 0.3:
+        if _height(reference) < self._search_z - 0.3:
             self._spiral_started = t
         elapsed = t - self._spiral_started
         theta = math.sqrt(4.0 * math.pi * s.search_spiral_speed * elapsed / s.search_spiral_pitch) if elapsed > 0 else 0.0
@@ -275,8 +281,8 @@ class AutonomousLanding:
         centre = np.zeros(2) if local else self._search_centre
         x = float(centre[0]) + radius * math.cos(theta)
         y = float(centre[1]) + radius * math.sin(theta)
-        self._last_setpoint = np.array([x, y, self._search_z])
-        return Guidance(GuidanceKind.SETPOINT, setpoint=Setpoint((x, y, self._search_z)), local=local)
+        guidance = self._setpoint((x, y, self._search_z))
+        return Guidance(GuidanceKind.SETPOINT, setpoint=guidance.setpoint, local=local)
 
     def _approach(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
@@ -307,19 +313,24 @@ class AutonomousLanding:
         if reason is not None:
             return self._begin_go_around(t, estimate, reason)
         assert estimate is not None and self._descent_z is not None
-        height = float(estimate.position[2])
+        height = _height(estimate)
+        final_z = self._final_z(estimate)
         offset = math.hypot(float(estimate.position[0]), float(estimate.position[1]))
-        radius = self.acceptance_radius(height)
+        radius = self.acceptance_radius(float(estimate.position[2]))
         dt = 0.0 if self._last_tick is None else max(0.0, min(t - self._last_tick, 0.2))
         velocity = (0.0, 0.0, 0.0)
         if offset <= s.hold_radius_factor * radius:
             # Descend the set-point, but never run more than 0.5 m ahead of the drone.
-            self._descent_z = max(min(self._descent_z - s.descent_speed * dt, self._descent_z), height - 0.5, s.final_height - 0.05)
+            self._descent_z = max(min(self._descent_z - s.descent_speed * dt, self._descent_z), height - 0.5, final_z - 0.05)
             velocity = (0.0, 0.0, -s.descent_speed)
-        if height <= s.final_height:
-            self._enter(t, Phase.FINAL, f"below the final-approach height {s.final_height} m")
+        if height <= final_z:
+            self._enter(t, Phase.FINAL, f"down to the final-approach height, {s.final_height} m over the deck's crest ({final_z:.2f} m over its mean)")
             return self._final(t, estimate, inputs)
         return self._setpoint((0.0, 0.0, self._descent_z), velocity)
+
+    def _final_z(self, estimate: FusedEstimate) -> float:
+        """FINAL's hold: ``final_height`` over the crest of the swell (over its mean level: + the amplitude)."""
+        return self.settings.final_height + amplitude(estimate.deck_heave, estimate.deck_heave_rate, estimate.deck_heave_period_s)
 
     def _final(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
@@ -330,27 +341,30 @@ class AutonomousLanding:
         offset = math.hypot(float(estimate.position[0]), float(estimate.position[1]))
         speed = math.hypot(float(estimate.velocity[0]), float(estimate.velocity[1]))
         sure = estimate.horizontal_std <= s.final_max_std
-        # The deck's heave rate when the drone would touch it if it committed now (the descent is flown
-        # relative to the deck; contact some height / speed later).
-        contact_in = max(float(estimate.position[2]), 0.0) / s.final_descent_speed
-        rate_at_contact = self.heave.rate_in(estimate.deck_heave, estimate.deck_heave_rate, contact_in)
+        final_z = self._final_z(estimate)
+        # When, sinking from here at the committed descent's speed, the drone would meet the heaving deck, and how
+        # fast the deck would be moving then: commit so that the touchdown falls in a calm moment of the swell.
+        height, (heave, rate, period) = _height(estimate), (estimate.deck_heave, estimate.deck_heave_rate, estimate.deck_heave_period_s)
+        horizon = (height + amplitude(heave, rate, period)) / s.final_descent_speed + 0.1  # the deck can be no lower
+        contact = contact_in(height, s.final_descent_speed, heave, rate, period, s.touchdown_height, horizon)
+        rate_at_contact = heave_in(heave, rate, period, 0.0 if contact is None else contact)[1]
         calm_deck = abs(rate_at_contact) <= s.heave_rate_max
         waited = t - self._final_entered >= s.final_wait_max_s
         if offset <= s.final_radius and speed <= s.final_max_speed and sure and (calm_deck or waited):
             deck = "deck calm at contact" if calm_deck else f"deck never calm in {s.final_wait_max_s:.0f} s"
             self._committed_at = t
-            self._touchdown_z = float(estimate.position[2])
+            self._touchdown_z = height
             self.transitions.append(
                 Transition(
                     t,
                     Phase.FINAL.value,
                     Phase.FINAL.value,
                     f"commit: centred {offset:.3f} m, std {estimate.horizontal_std:.3f} m, speed {speed:.2f} m/s, "
-                    f"heave rate {estimate.deck_heave_rate:+.2f} m/s now, {rate_at_contact:+.2f} m/s predicted at contact in {contact_in:.1f} s ({deck})",
+                    f"heave rate {rate:+.2f} m/s now, {rate_at_contact:+.2f} m/s predicted at contact in {contact or 0.0:.1f} s ({deck})",
                 )
             )
             return self._after_commit(t, estimate, inputs)
-        return self._setpoint((0.0, 0.0, s.final_height))
+        return self._setpoint((0.0, 0.0, final_z))
 
     def _after_commit(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         """Committed: keep centring on the PID while descending, send land just above the deck.
@@ -360,8 +374,10 @@ class AutonomousLanding:
         to touchdown. A lost fix here does not stop the descent (at this
         height the pad is too close to see whole; the EKF bridges the last
         fraction of a second), but a missing estimate sends land at once.
-        Drifting beyond ``recentre_radius`` while still above the touchdown
-        height un-commits: back up to the final height to centre again.
+        The descent is steady in the world (the deck comes up to meet it at
+        the calm moment the commit was timed for). Drifting beyond
+        ``recentre_radius`` while still above the touchdown height
+        un-commits: back up to the final height to centre again.
         """
         s = self.settings
         assert self._committed_at is not None
@@ -376,14 +392,16 @@ class AutonomousLanding:
                 why = "no estimate" if height is None else (f"height {height:.2f} m, centred {offset:.3f} m" if low else "final descent timed out")
                 self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"touchdown: land command ({why})"))
                 return Guidance.land()
-            assert offset is not None
+            assert estimate is not None and offset is not None
             if offset > s.recentre_radius and self.phase is Phase.FINAL:
                 self._committed_at = None
-                self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m, back to {s.final_height} m"))
+                final_z = self._final_z(estimate)
+                self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m, back up to {final_z:.2f} m"))
                 self._last_tick = t
-                return self._setpoint((0.0, 0.0, s.final_height))
+                return self._setpoint((0.0, 0.0, final_z))
             dt = 0.0 if self._last_tick is None else max(0.0, min(t - self._last_tick, 0.2))
-            self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, s.touchdown_height - 0.03)
+            floor = estimate.deck_heave + s.touchdown_height - 0.03  # just below the touchdown height over the deck now
+            self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, floor)
             self._last_tick = t
             return self._setpoint((0.0, 0.0, self._touchdown_z), (0.0, 0.0, -s.final_descent_speed))
         if self.phase is not Phase.LANDED and self.phase is not Phase.ABORT:
@@ -396,9 +414,9 @@ class AutonomousLanding:
     def _go_around(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
         assert self._go_around_target is not None
-        if estimate is not None and float(estimate.position[2]) >= self._go_around_target[2] - 0.15:
+        if estimate is not None and _height(estimate) >= self._go_around_target[2] - 0.15:
             if self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= self.max_std(float(estimate.position[2])):
-                self._approach_z = max(float(estimate.position[2]), s.approach_height)
+                self._approach_z = max(_height(estimate), s.approach_height)
                 self._enter(t, Phase.HORIZONTAL_APPROACH, "climbed out and the pad is in view")
                 return self._approach(t, estimate, inputs)
             self._search_centre = np.zeros(2)
@@ -429,8 +447,7 @@ class AutonomousLanding:
             return Guidance.land()
         assert estimate is not None
         self._note(t, "to-deck", f"over the deck only with probability {over:.2f}: following the pad estimate back over it before landing")
-        z = max(float(estimate.position[2]), s.approach_height)
-        return self._setpoint((0.0, 0.0, z))
+        return self._setpoint((0.0, 0.0, max(_height(estimate), s.approach_height)))
 
     def _fallback(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
@@ -440,7 +457,7 @@ class AutonomousLanding:
             self._note(t, "hover", "no pad estimate at all: the drone's own hover until the timeout lands it")
             return Guidance.hover()
         if self._fallback_z is None:
-            self._fallback_z = min(max(float(estimate.position[2]), s.approach_height), s.search_height)
+            self._fallback_z = min(max(_height(estimate), s.approach_height), s.search_height)
         if self._ramp_point is None:
             self._ramp_origin = np.array([float(estimate.position[0]), float(estimate.position[1]), self._fallback_z])
         std = estimate.horizontal_std
@@ -480,3 +497,8 @@ class AutonomousLanding:
             self.transitions[-1] = Transition(entry.t, entry.from_state, entry.to_state, f"{entry.reason}; {reason}")
         else:
             self.transitions.append(Transition(t, self.phase.value, self.phase.value, reason))
+
+
+def _height(estimate: FusedEstimate) -> float:
+    """The drone's height over the deck's mean level (the estimate's height is over the heaving deck now)."""
+    return float(estimate.position[2]) + estimate.deck_heave

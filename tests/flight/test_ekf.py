@@ -143,3 +143,15 @@ def test_a_single_flipped_first_fix_does_not_seed_the_filter():
         ekf.on_vision(VisionFix(0.03 * (k + 1), np.array([1.1, 1.84, 3.5]), -1.6, cov))
     assert ekf.initialised
     assert ekf.estimate(0.1).position[1] == pytest.approx(1.84, abs=0.05)
+
+
+def test_learns_the_heave_period_from_a_prior_two_seconds_off():
+    ekf = PadEkf(EKF.model_copy(update={"heave_period_s": 8.0}))
+    rng = np.random.default_rng(6)
+    for i in range(int(40.0 / NAV_DT)):
+        t = i * NAV_DT
+        truth = circle_flight(t, heave_amp=0.4, heave_period=6.0)
+        ekf.on_navdata(navdata_from(truth, rng))
+        if i % VISION_EVERY == 0:
+            ekf.on_vision(vision_from(truth, rng))
+    assert ekf.estimate(t).deck_heave_period_s == pytest.approx(6.0, abs=0.4)

@@ -10,14 +10,13 @@ import pytest
 from daemon.control.guidance import GuidanceKind
 from daemon.control.landing import AutonomousLanding, LandingInputs, Phase
 from estimation.fused import EstimateSource, FusedEstimate
-from estimation.heave import HeavePredictor
 
 DT = 1 / 30
 
 
 def landing_planner(settings, **update) -> AutonomousLanding:
     """The autonomous planner of ``config.toml``'s [landing] (with ``update`` applied)."""
-    return AutonomousLanding(settings.landing.model_copy(update=update), HeavePredictor(settings.ekf.heave_period_s))
+    return AutonomousLanding(settings.landing.model_copy(update=update))
 
 
 class Fake:
@@ -30,6 +29,7 @@ class Fake:
         self.drift = drift
         self.heave = 0.0
         self.heave_rate = 0.0
+        self.heave_period = 8.0
         self.over_deck = 1.0
         self.vision = True
         self.last_fix = 0.0
@@ -40,7 +40,8 @@ class Fake:
         source = EstimateSource.VISION if t - self.last_fix < 0.5 else EstimateSource.DEAD_RECKONING
         cov = np.eye(7) * (self.std + self.drift * max(0.0, t - self.last_fix - 1 / 15)) ** 2
         return FusedEstimate(
-            t, self.position.copy(), np.zeros(3), 0.0, cov, source, t - self.last_fix, deck_heave=self.heave, deck_heave_rate=self.heave_rate, over_deck=self.over_deck
+            t, self.position.copy(), np.zeros(3), 0.0, cov, source, t - self.last_fix, deck_heave=self.heave, deck_heave_rate=self.heave_rate,
+            deck_heave_period_s=self.heave_period, over_deck=self.over_deck
         )
 
 
@@ -200,20 +201,26 @@ def test_final_waits_for_a_calm_deck(settings):
 
 
 def test_final_commits_for_a_calm_deck_at_contact_not_now(settings):
-    """The commit is timed so that the deck is calm when the drone reaches it, ~height/descent speed later."""
+    """FINAL holds over the swell's crest and times the commit so the deck is calm when the drone meets it."""
     s = settings.landing
-    w = 2 * math.pi / settings.ekf.heave_period_s
-    contact_in = s.final_height / s.final_descent_speed
+    amp, w = 0.6, 2 * math.pi / 8.0
+    final_z = s.final_height + amp  # over the deck's mean level
     planner = landing_planner(settings)
     drone = Fake([0.0, 0.0, 1.0])
-    drone.heave, drone.heave_rate = 0.6, 0.0  # at the crest now: falling fast by the time of contact
+
+    def swell(phase):
+        drone.heave, drone.heave_rate = amp * math.sin(phase), amp * w * math.cos(phase)
+        drone.position[2] = final_z - drone.heave  # the drone holds still over the mean level
+
+    swell(math.pi / 2)  # at the crest now: falling away, and rising fast again by the time they meet
     t, g = run(planner, drone, 20.0, until=lambda p, g: p.phase is Phase.FINAL)
+    assert g.setpoint.position[2] == pytest.approx(s.final_height, abs=0.01)  # over the crest
     t, g = run(planner, drone, 1.0, t0=t, follow=False)
     assert not planner.committed
-    phase = math.pi / 2 - w * contact_in  # the crest comes at contact: rising fast now
-    drone.heave, drone.heave_rate = 0.6 * math.sin(phase), 0.6 * w * math.cos(phase)
+    # The crest arrives just as the drone, sinking from final_z, reaches the touchdown height over it: rising fast now.
+    swell(math.pi / 2 - w * (final_z - amp - s.touchdown_height) / s.final_descent_speed)
     assert drone.heave_rate > 3 * s.heave_rate_max
-    t, g = run(planner, drone, 0.1, t0=t, follow=False)
+    t, g = run(planner, drone, 0.05, t0=t, follow=False)
     assert planner.committed and "deck calm at contact" in planner.transitions[-1].reason
 
 
