@@ -35,6 +35,7 @@ from drivers.ardrone2.settings import DriverSettings
 from drivers.simulator.settings import SimSettings
 from estimation.baseline import BaselineSettings
 from estimation.camera import CameraModel
+from estimation.deck import DeckGeometry
 from estimation.ekf import EkfSettings
 from estimation.errors import read_toml
 from estimation.geometry import PadGeometry
@@ -59,6 +60,7 @@ class Settings(BaseModel):
     web: WebSettings
     filter: BaselineSettings
     ekf: EkfSettings
+    deck: DeckGeometry
     control: ControlSettings
     planner: PlannerSettings
     landing: LandingSettings
