@@ -5,8 +5,10 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import signal
+import subprocess
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Iterator
 from pathlib import Path
 
 from daemon.runtime import FlightDaemon, LinkTarget
@@ -160,6 +162,21 @@ class LinkCutter:
         self._video.close()
         self._front.close()
         self._back.close()
+
+
+@contextlib.contextmanager
+def stopped_by_ctrl_c(argv: list[str], cwd: Path, env: dict[str, str]) -> Iterator[subprocess.Popen]:
+    """A helideck process (stdout and stderr merged, as text) that must exit 0 on Ctrl-C at the end of the block."""
+    process = subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        yield process
+        process.send_signal(signal.SIGINT)  # our own child, by its pid
+        out, _ = process.communicate(timeout=60)
+        assert process.returncode == 0, out[-2000:]
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
 
 
 def transitions(daemon: FlightDaemon, kind: str | None = None) -> list:

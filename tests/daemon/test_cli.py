@@ -75,11 +75,10 @@ def test_headless_serves_the_api_and_websockets_without_the_page(tmp_path) -> No
     import httpx
     from websockets.sync.client import connect
 
-    process = subprocess.Popen(
-        [*HELIDECK, "run", "--sim", "--headless", "--port", "0", "--no-gamepad", "--no-record"],
-        cwd=tmp_path, env={**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-    )
-    try:
+    from tests.daemon.harness import stopped_by_ctrl_c
+
+    argv = [*HELIDECK, "run", "--sim", "--headless", "--port", "0", "--no-gamepad", "--no-record"]
+    with stopped_by_ctrl_c(argv, tmp_path, {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}) as process:
         lines, base = [], None
         deadline = time.monotonic() + 90
         while base is None and time.monotonic() < deadline:
@@ -97,10 +96,3 @@ def test_headless_serves_the_api_and_websockets_without_the_page(tmp_path) -> No
             assert client.get("/static/js/main.js").status_code == 404
         with connect(base.replace("http", "ws") + "/api/telemetry", open_timeout=10) as ws:
             assert "mode" in json.loads(ws.recv(timeout=10))
-        process.send_signal(signal.SIGINT)
-        out, _ = process.communicate(timeout=60)
-        assert process.returncode == 0, out[-2000:]
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()

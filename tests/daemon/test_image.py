@@ -18,7 +18,6 @@ import json
 import os
 import re
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -28,6 +27,7 @@ import httpx
 import pytest
 
 from tests.conftest import REPO
+from tests.daemon.harness import stopped_by_ctrl_c
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 
@@ -88,17 +88,9 @@ def test_dockerfile_cmd_serves_console_and_api_behind_its_token(tmp_path: Path) 
     argv[argv.index("--port") + 1] = "0"  # the one change: any free port (see the module docstring)
     shutil.copy(REPO / "config.toml", tmp_path / "config.toml")  # the image's WORKDIR holds config.toml
     env = {k: v for k, v in os.environ.items() if k != "HELIDECK_CONFIG"} | {"PYTHONUNBUFFERED": "1"}
-    process = subprocess.Popen(argv, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
+    with stopped_by_ctrl_c(argv, tmp_path, env) as process:
         port, token, _ = _read_until_token(process.stdout, time.monotonic() + START_TIMEOUT_S)
         check_console_and_token(f"http://127.0.0.1:{port}", token)
-        process.send_signal(signal.SIGINT)  # our own child, by its pid
-        out, _ = process.communicate(timeout=60)
-        assert process.returncode == 0, out[-2000:]
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
 
 
 def _engine_answers() -> str | None:
