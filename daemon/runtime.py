@@ -18,7 +18,6 @@ the recording is closed cleanly.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
 import time
 from collections.abc import AsyncIterator
@@ -146,7 +145,7 @@ class FlightDaemon(FlightDaemonApi):
             spawn("gamepad", self.gamepad_input.run)
         if self.truth is not None:
             spawn("truth", self.truth.run)
-        spawn("preflight", self._first_preflight)
+        spawn("preflight", self.preflight_runner.run_when_ready)
 
     def _build_streams(self, drone: Drone) -> None:
         s, core, recording, events, now = self.settings, self.core, self.recording, self.events, self.now
@@ -166,13 +165,6 @@ class FlightDaemon(FlightDaemonApi):
             vision=self.vision, recording=recording, gamepad=self.gamepad_input, truth=self.truth, preflight=self.preflight_runner,
             rates=self.rates, now=now,
         )
-
-    async def _first_preflight(self) -> None:
-        """One preflight once vision runs and the windows are full, so the state (and a take-off) carries a verdict."""
-        with contextlib.suppress(RuntimeError):  # a worker that does not start is what the checks report
-            await self.vision.worker.wait_ready()
-        await asyncio.sleep(self.settings.preflight.window_s)
-        await self.preflight_runner.run()
 
     def _on_crash(self, name: str, error: Exception) -> None:
         self.events.event("safety", name, "RESTARTED", f"{name} coroutine crashed and was restarted: {type(error).__name__}: {error}")

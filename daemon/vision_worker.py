@@ -172,6 +172,28 @@ def _read_slot(buf: memoryview) -> tuple[int, FrameMeta, np.ndarray] | None:
 # --------------------------------------------------------------------------- parent side
 
 
+def take_messages(inbox: bytearray) -> list[bytes]:
+    """The complete messages at the front of ``inbox`` (removed from it); a partial one stays for the next read.
+
+    multiprocessing frames each message with a 4-byte big-endian length (-1,
+    then 8 bytes, beyond 2 GiB) before its pickle.
+    """
+    messages = []
+    while len(inbox) >= 4:
+        size = struct.unpack_from("!i", inbox, 0)[0]
+        header = 4
+        if size == -1:
+            if len(inbox) < 12:
+                break
+            size = struct.unpack_from("!Q", inbox, 4)[0]
+            header = 12
+        if len(inbox) < header + size:
+            break
+        messages.append(bytes(inbox[header : header + size]))
+        del inbox[: header + size]
+    return messages
+
+
 class VisionWorker:
     """Owns the worker process; ``submit`` never blocks, ``events`` yields results and restarts."""
 
@@ -360,18 +382,7 @@ class VisionWorker:
                     pass
                 break
             self._inbox += chunk
-        while len(self._inbox) >= 4:
-            size = struct.unpack_from("!i", self._inbox, 0)[0]
-            header = 4
-            if size == -1:  # multiprocessing's prefix for messages beyond 2 GiB
-                if len(self._inbox) < 12:
-                    break
-                size = struct.unpack_from("!Q", self._inbox, 4)[0]
-                header = 12
-            if len(self._inbox) < header + size:
-                break
-            payload = bytes(self._inbox[header : header + size])
-            del self._inbox[: header + size]
+        for payload in take_messages(self._inbox):
             try:
                 message = pickle.loads(payload)
             except Exception as error:  # a result type the parent cannot import: report, keep going

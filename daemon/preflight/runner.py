@@ -11,6 +11,7 @@ flight state.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -64,6 +65,14 @@ class PreflightRunner:
         self._now = now
         self._lock = asyncio.Lock()
         self.verdict: PreflightVerdict | None = None
+
+    async def run_when_ready(self) -> PreflightReport:
+        """Once the vision worker runs and the windows are full: the daemon's own first preflight, so the state
+        (and a take-off) carries a verdict without anyone asking."""
+        with contextlib.suppress(RuntimeError):  # a worker that does not start is what the checks report
+            await self._vision.worker.wait_ready()
+        await asyncio.sleep(self._settings.preflight.window_s)
+        return await self.run()
 
     async def run(self) -> PreflightReport:
         async with self._lock:

@@ -101,7 +101,8 @@ flying = true
         assert not any(tr.target == "FINAL" and tr.t >= dropout_t for tr in planner), "entered FINAL blind"
         reactions = [tr for tr in planner if tr.target in ("GO_AROUND", "FALLBACK", "ABORT") and tr.t >= dropout_t]
         assert reactions, "the planner did not react to losing the pad"
-        assert "lost" in reactions[0].reason or "uncertain" in reactions[0].reason
+        # The reason names the loss: the landing now goes around when the estimate's std grows, saying how long the pad was out of view.
+        assert any(words in reactions[0].reason for words in ("lost", "uncertain", "out of view")), reactions[0].reason
 
 
 async def test_vision_worker_kill_restarts_while_dead_reckoning_holds(settings, tmp_path) -> None:

@@ -144,3 +144,22 @@ async def test_real_pipeline_runs_in_the_worker_on_a_rendered_frame(settings) ->
     assert estimate.timestamp == 5.0
     assert np.linalg.norm(estimate.position - truth) < 0.05
     assert out.jpeg is not None
+
+
+def test_result_bytes_are_taken_only_as_whole_messages() -> None:
+    """The parent reads whatever the pipe holds: a message split across reads waits for its rest, never blocks."""
+    import pickle
+    import struct
+
+    from daemon.vision_worker import take_messages
+
+    first, second = pickle.dumps(("result", 1)), pickle.dumps(("jpeg", b"\xff\xd8" * 500))
+    wire = struct.pack("!i", len(first)) + first + struct.pack("!i", len(second)) + second
+    inbox = bytearray()
+    taken = []
+    for start in range(0, len(wire), 7):  # any chunking the kernel chooses
+        inbox += wire[start:start + 7]
+        taken += take_messages(inbox)
+    assert [pickle.loads(m) for m in taken] == [("result", 1), ("jpeg", b"\xff\xd8" * 500)] and not inbox
+    inbox = bytearray(struct.pack("!i", len(first)) + first[:-1])
+    assert take_messages(inbox) == [] and len(inbox) == 4 + len(first) - 1, "a partial message stays for the next read"
