@@ -16,6 +16,10 @@ YELLOW = (0, 255, 255)
 RED = (0, 0, 255)
 BLUE = (255, 0, 0)
 WHITE = (255, 255, 255)
+CAPTION_BOX = (48, 32, 20)  # BGR, the console's dark panel colour
+CAPTION_FONT = cv2.FONT_HERSHEY_SIMPLEX
+CAPTION_SCALE = 0.45
+CAPTION_MARGIN = 8  # px from the left and bottom edges
 
 
 def _pt(p: tuple[float, float] | np.ndarray) -> tuple[int, int]:
@@ -53,9 +57,22 @@ def annotate(image_bgr: np.ndarray, result: VisionResult) -> np.ndarray:
         text = f"{result.pipeline}: x {est.x:+.3f} y {est.y:+.3f} z {est.z:.3f} m  yaw {yaw}"
     else:
         text = f"{result.pipeline}: no pad ({result.note})" if result.note else f"{result.pipeline}: no pad"
-    cv2.putText(out, text, (8, out.shape[0] - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(out, text, (8, out.shape[0] - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.45, WHITE, 1, cv2.LINE_AA)
+    caption(out, text)
     return out
+
+
+def caption(image: np.ndarray, text: str) -> tuple[int, int, int, int]:
+    """The pipeline's answer at the bottom left: one line of text, once, on a solid box (readable on any scene).
+
+    A black outline drawn under the text at a wider stroke read as a second, offset copy once the console
+    scaled the picture: the box does that job. Returns the box (x0, y0, x1, y1).
+    """
+    (width, height), baseline = cv2.getTextSize(text, CAPTION_FONT, CAPTION_SCALE, 1)
+    x, y = CAPTION_MARGIN, image.shape[0] - CAPTION_MARGIN - baseline
+    box = (x - 4, y - height - 4, min(image.shape[1], x + width + 4), min(image.shape[0], y + baseline + 3))
+    cv2.rectangle(image, box[:2], (box[2] - 1, box[3] - 1), CAPTION_BOX, -1)
+    cv2.putText(image, text, (x, y), CAPTION_FONT, CAPTION_SCALE, WHITE, 1, cv2.LINE_AA)
+    return box
 
 
 def _arrow(image: np.ndarray, start: tuple[float, float], direction: tuple[float, float], colour: tuple[int, int, int]) -> None:

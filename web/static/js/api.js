@@ -62,6 +62,7 @@ export const api = {
   setpoint: (sp) => request("PUT", "/api/setpoint", sp),
   mode: (mode) => request("PUT", "/api/mode", { mode }),
   panels: () => request("GET", "/api/panels"),
+  preflight: () => request("GET", "/api/preflight"),
   request,
   authHeaders,
   withToken,

@@ -1,7 +1,9 @@
 // Command buttons with confirmation, and the EMERGENCY button bound to the space bar.
 // Emergency never asks: it is sent on the first press, even while a confirmation is open.
+// Take-off runs the preflight checks first; on a no-go the confirmation says so and names the failures.
 
 import { api } from "./api.js";
+import { failedChecks } from "./preflight.js";
 
 const CONFIRM = {
   takeoff: { title: "Take off?", text: "The drone climbs to its take-off height and hovers.", run: () => api.takeoff() },
@@ -17,10 +19,12 @@ function readSetpoint() {
 }
 
 export class Controls {
-  constructor({ message, dialog, planner }) {
+  constructor({ message, dialog, planner, preflight }) {
     this.message = message;
     this.dialog = dialog;
     this.planner = planner;
+    this.preflight = preflight;
+    this.asked = 0; // which confirmation is open: a late preflight answer must not rewrite a newer one
     this.pendingCommand = null;
     for (const button of document.querySelectorAll("button[data-command]")) {
       button.addEventListener("click", () => this.ask(button.dataset.command));
@@ -57,14 +61,52 @@ export class Controls {
   ask(command) {
     const spec = CONFIRM[command];
     this.pendingCommand = command;
+    const asked = ++this.asked;
+    this.dialog.classList.remove("no-go");
     document.getElementById("confirm-title").textContent = spec.title;
     const sp = readSetpoint();
     const extra = command === "landing" ? ` Planner: ${this.planner.value}.`
       : command === "setpoint" ? ` x ${sp.x} m, y ${sp.y} m, z ${sp.z} m, yaw ${sp.yaw_deg}°.` : "";
     document.getElementById("confirm-text").textContent = spec.text + extra;
+    const failed = document.getElementById("confirm-failed");
+    failed.hidden = true;
+    failed.replaceChildren();
+    const ok = document.getElementById("confirm-ok");
+    ok.textContent = "Confirm";
+    ok.disabled = false;
     this.overlay.hidden = false;
     this.dialog.show();
-    document.getElementById("confirm-ok").focus();
+    ok.focus();
+    if (command === "takeoff") this.checkBeforeTakeoff(asked, spec.text);
+  }
+
+  /** Hold the take-off confirmation until the preflight answers; on a no-go, warn and name the failures. */
+  async checkBeforeTakeoff(asked, text) {
+    const ok = document.getElementById("confirm-ok");
+    const say = (line) => { document.getElementById("confirm-text").textContent = `${text} ${line}`; };
+    ok.disabled = true;
+    ok.textContent = "Checking…";
+    say("Running the preflight checks…");
+    const report = await this.preflight.run();
+    if (asked !== this.asked || !this.dialog.open) return;
+    ok.disabled = false;
+    if (report === null) {
+      ok.textContent = "Take off";
+      say("The preflight checks could not be run (see the Preflight tab).");
+    } else if (report.go) {
+      ok.textContent = "Take off";
+      say(`Preflight: GO (${report.checks.length} checks).`);
+    } else {
+      const failures = failedChecks(report);
+      this.dialog.classList.add("no-go");
+      document.getElementById("confirm-title").textContent = "Preflight NO-GO: take off anyway?";
+      say(`${failures.length} of ${report.checks.length} preflight checks failed:`);
+      const list = document.getElementById("confirm-failed");
+      list.replaceChildren(...failures.map((line) => Object.assign(document.createElement("li"), { textContent: line })));
+      list.hidden = false;
+      ok.textContent = "Take off anyway";
+    }
+    ok.focus();
   }
 
   async confirmed() {

@@ -3,6 +3,7 @@
 
 const GREEN = "rgba(90, 255, 160, 0.95)";
 const DIM = "rgba(90, 255, 160, 0.55)";
+const AMBER = "rgba(255, 176, 32, 0.95)";
 const PX_PER_DEG = 5; // pitch ladder spacing
 
 function fmt(value, digits = 2) {
@@ -15,7 +16,8 @@ export class Hud {
     this.context = canvas.getContext("2d");
   }
 
-  draw(state) {
+  /** ``lock``: the pad lock to show (lock.js), shared with the status chip drawn at the same moment. */
+  draw(state, lock) {
     const ctx = this.context;
     const { width: w, height: h } = this.canvas;
     ctx.clearRect(0, 0, w, h);
@@ -49,12 +51,11 @@ export class Hud {
     ctx.fillText(`${state.mode}`, 12, h / 2 + 10);
     ctx.fillText(`${state.phase}`, 12, h / 2 + 30);
 
-    // Bottom: vision lock (how fresh the vision estimates are).
-    const methods = Object.entries(state.vision || {});
-    const fresh = methods.filter(([, pose]) => pose.age_s < 0.5).length;
-    ctx.textAlign = "center";
-    ctx.fillStyle = fresh ? GREEN : "rgba(255, 176, 32, 0.95)";
-    ctx.fillText(fresh ? `PAD LOCK ${fresh}/${methods.length}` : "NO PAD", w / 2, h - 14);
+    // Top left: the vision lock, from the same definition as the PAD chip (the vision caption owns the bottom).
+    ctx.textAlign = "left";
+    ctx.fillStyle = lock.locked ? GREEN : AMBER;
+    ctx.fillText(`PAD ${lock.text}`, 12, 26);
+    this.canvas.dataset.lock = lock.text; // what was drawn, for anyone comparing views (the browser tests)
     ctx.restore();
   }
 

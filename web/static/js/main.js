@@ -4,9 +4,11 @@
 import { api, withToken } from "./api.js";
 import { Controls } from "./controls.js";
 import { Hud } from "./hud.js";
+import { padLock } from "./lock.js";
 import { MapView } from "./map.js";
 import { loadPanels, wireTabs } from "./panels.js";
 import { Plots, styleFor } from "./plots.js";
+import { Preflight } from "./preflight.js";
 import { Telemetry } from "./telemetry.js";
 import { VideoView } from "./video.js";
 
@@ -25,7 +27,8 @@ const hud = new Hud($("hud"));
 const plots = new Plots([...document.querySelectorAll("canvas.plot")], $("plot-legend"));
 const map = new MapView($("map"), $("map-legend"));
 new VideoView($("video"), $("no-video"), $("video-fps"));
-new Controls({ message: $("message"), dialog: $("confirm"), planner: $("planner") });
+const preflight = new Preflight({ body: $("preflight-body"), verdict: $("preflight-go"), status: $("preflight-status"), button: $("btn-preflight") });
+new Controls({ message: $("message"), dialog: $("confirm"), planner: $("planner"), preflight });
 wireTabs($("tabs"));
 loadPanels($("tabs"));
 api.request("GET", "/api/pad").then((pad) => map.setPad(pad)).catch(() => {});
@@ -71,6 +74,8 @@ function render(state) {
   $("altitude").textContent = Number.isFinite(state.altitude_m) ? `${state.altitude_m.toFixed(2)} m` : "—";
   const pad = state.gamepad;
   setChip("gamepad", pad.connected ? (pad.name || "connected") : "none", pad.connected ? "ok" : null);
+  const verdict = state.preflight;
+  setChip("preflight-verdict", verdict ? (verdict.go ? "GO" : "NO-GO") : "not run", verdict ? (verdict.go ? "ok" : "bad") : null);
   const rec = state.recording;
   const recLink = $("recording");
   $("rec-chip").classList.toggle("active", rec.active);
@@ -140,7 +145,12 @@ function due(name, period, now) {
 function frame(now) {
   if (dirty && latest) {
     try {
-      if (due("hud", HUD_PERIOD_MS, now)) hud.draw(latest);
+      if (due("hud", HUD_PERIOD_MS, now)) {
+        // One lock, computed once per drawing, for the HUD and the PAD chip: they cannot disagree.
+        const lock = padLock(latest);
+        hud.draw(latest, lock);
+        setChip("pad-lock", lock.text, lock.locked ? "ok" : "warn");
+      }
       if (due("text", TEXT_PERIOD_MS, now)) {
         dirty = false;
         render(latest);
