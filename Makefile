@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: run test bench chromium clean
+.PHONY: run test test-stress bench chromium clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -19,6 +19,10 @@ run: $(STAMP)
 ## Install everything, then run the whole suite
 test: $(STAMP) chromium
 	$(PY) -m pytest
+
+## The whole suite beside two CPU-bound processes, then the realtime subset 10 times in a row (no reruns)
+test-stress: $(STAMP) chromium
+	$(PY) -m tests.stress
 
 ## Print the speed figures (driver, simulator, vision)
 bench: $(STAMP)
