@@ -100,7 +100,7 @@ class FlightCore:
     def __init__(self, settings: Settings, estimator: Literal["ekf", "baseline"] = "ekf") -> None:
         self.settings = settings
         self.estimator = estimator
-        self.ekf = PadEkf(settings.ekf)
+        self.ekf = PadEkf(settings.ekf, settings.deck)
         self.baseline = BaselineEstimator(settings.filter)
         # Dead reckoning in a local frame anchored where a search began, for searching before the pad was ever seen.
         self._search_dr = DeadReckoning(settings.filter.dead_reckoning)
@@ -465,8 +465,19 @@ class FlightCore:
         self.setpoint = Setpoint(clamp_setpoint(np.array(sp.position), self.settings.control), sp.yaw, sp.velocity)
         if estimate is None:
             return None, "planner: no estimate, hovering", False
-        controller = self.landing_controller if isinstance(self.planner, AutonomousLanding) else self.controller
-        return controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
+        if not isinstance(self.planner, AutonomousLanding):
+            return self.controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
+        move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+        return self._with_climb_feedforward(move, self.setpoint, estimate), "", False
+
+    def _with_climb_feedforward(self, move: Move, setpoint: Setpoint, estimate: FusedEstimate) -> Move:
+        """Gaz is a vertical-speed set-point: add the one the set-point asks for in the world — its own rate over
+        the deck plus the deck's heave rate — instead of waiting for the height error to grow. The autonomous
+        planner's heights are over the deck's mean level, so in a swell this is its own climb or sink only and
+        the drone holds still while the deck heaves below it; the touchdown is timed for a calm moment."""
+        vz_max = self.settings.driver.drone_config.vz_max
+        gaz = max(-1.0, min(1.0, move.gaz + (setpoint.velocity[2] + estimate.deck_heave_rate) / vz_max))
+        return Move(move.roll, move.pitch, gaz, move.yaw)
 
     # ---- snapshot & helpers ---------------------------------------------------------
 

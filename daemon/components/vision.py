@@ -10,26 +10,31 @@ worker is down the console still sees the raw camera (``show_raw``).
 from __future__ import annotations
 
 
+from collections.abc import Callable
+
 import cv2
 import numpy as np
 
 from daemon import recorder as rec
 from daemon.broadcast import Latest
 from daemon.components.events import EventLog
-from daemon.components.rates import RateMeter
+from daemon.components.profiles import ProfileRegistry
+from daemon.components.rates import RateMeter, SampleWindow
 from daemon.components.recording import Recording, vision_payload
 from daemon.components.tasks import TaskSupervisor
 from daemon.core import FlightCore
 from daemon.interface import CommandRejected, VisionConfig, VisionProfileUpdate, VisionWorkerStatus
 from daemon.vision_factory import PIPELINES, pipeline_factory
 from daemon.vision_worker import FrameMeta, PipelineFactory, VisionOutput, VisionWorker, WorkerDied, WorkerStarted
+from estimation.hsv import HsvProfile
 from estimation.vision_types import VisionResult
 
 TASK_NAME = "vision"
 
 
 class VisionResults:
-    """Owns ``worker``; ``run`` is the results loop (supervised as :data:`TASK_NAME`)."""
+    """Owns ``worker``; ``run`` is the results loop (supervised as :data:`TASK_NAME`); ``fixes`` holds 1 per recent
+    result that found the pad's pose, 0 per one that did not."""
 
     def __init__(
         self,
@@ -39,6 +44,7 @@ class VisionResults:
         events: EventLog,
         meter: RateMeter,
         tasks: TaskSupervisor,
+        window_s: float,
         *,
         factory: PipelineFactory | None,
         pipeline_name: str | None,
@@ -51,13 +57,17 @@ class VisionResults:
         self._tasks = tasks
         self.pipeline = settings.vision.pipeline
         self.profile = settings.vision.profile
+        self.profiles = ProfileRegistry(settings.vision)
+        self._running_boxes = self.profiles.get(self.profile)  # what the worker was built with: a re-saved profile needs a new one
         self._factory = factory or pipeline_factory(settings)
         self._worker_name = pipeline_name or self.pipeline
         self.worker: VisionWorker | None = None
         self.jpeg: Latest[bytes] = Latest()  # the console's picture: annotated by the worker, raw while it is down
         self.last_result: VisionResult | None = None
         self.last_result_t: float | None = None
+        self.fixes = SampleWindow(window_s)
         self._raw_jpeg_t = -np.inf
+        self.on_fix: Callable[[float, float, float], None] | None = None  # (frame_t, fix_t, worker CPU s): the control loop
 
     async def start(self) -> None:
         self.worker = VisionWorker(self._factory, self._settings.daemon.vision_worker, self._worker_name)
@@ -95,6 +105,7 @@ class VisionResults:
 
     def _on_output(self, output: VisionOutput) -> None:
         self._meter.tick(output.done_t)
+        self.fixes.add(output.done_t, 1.0 if output.result is not None and output.result.estimate is not None else 0.0)
         if output.jpeg is not None:
             self.jpeg.publish(output.jpeg)
         if output.result is not None:
@@ -104,27 +115,38 @@ class VisionResults:
                 self._core.on_vision(output.result, output.done_t)
             except Exception as error:  # a malformed result is dropped, vision carries on
                 self._events.input_error("vision", error)
+            else:
+                if output.result.estimate is not None and self.on_fix is not None:
+                    self.on_fix(output.meta.capture_t, output.done_t, output.duration_s)
         if self._recording.on:
             self._recording.record(rec.VISION_TOPIC, output.meta.capture_t, vision_payload(output))
 
     # ------------------------------------------------------------------ pipeline and profile
 
     def config(self) -> VisionConfig:
-        return VisionConfig(pipeline=self.pipeline, profile=self.profile, pipelines=list(PIPELINES), profiles=sorted(self._settings.vision.hsv_profiles))
+        return VisionConfig(pipeline=self.pipeline, profile=self.profile, pipelines=list(PIPELINES), profiles=self.profiles.names())
+
+    def save_profile(self, name: str, profile: HsvProfile) -> VisionConfig:
+        """A profile saved in the Tuning tab: selectable from now on (``switch``), validated like the file."""
+        self.profiles.save(name, profile)
+        self._events.event("mode", "VISION", "VISION", f"colour profile {name!r} saved: selectable now")
+        return self.config()
 
     async def switch(self, update: VisionProfileUpdate) -> VisionConfig:
-        """Another pipeline or colour profile means a new worker; the control loop flies on dead reckoning meanwhile."""
+        """Another pipeline or colour profile (or new boxes under the running profile's name) means a new worker;
+        the control loop flies on dead reckoning meanwhile."""
         pipeline = update.pipeline or self.pipeline
         profile = update.profile or self.profile
         if pipeline not in PIPELINES:
             raise CommandRejected(f"unknown pipeline {pipeline!r}; available: {', '.join(PIPELINES)}")
-        profiles = self._settings.vision.hsv_profiles
-        if profile not in profiles:
-            raise CommandRejected(f"unknown colour profile {profile!r}; available: {', '.join(sorted(profiles))}")
-        if (pipeline, profile) != (self.pipeline, self.profile):
-            self.pipeline, self.profile = pipeline, profile
+        if profile not in self.profiles:
+            raise CommandRejected(f"unknown colour profile {profile!r}; available: {', '.join(self.profiles.names())}")
+        boxes = self.profiles.get(profile)
+        if (pipeline, profile, boxes) != (self.pipeline, self.profile, self._running_boxes):
+            self.pipeline, self.profile, self._running_boxes = pipeline, profile, boxes
             old = self.worker
-            new = VisionWorker(pipeline_factory(self._settings, pipeline, profile), self._settings.daemon.vision_worker, pipeline)
+            factory = pipeline_factory(self._settings, pipeline, profile, vision=self.profiles.vision)
+            new = VisionWorker(factory, self._settings.daemon.vision_worker, pipeline)
             await new.start(wait_ready=False)
             self.worker = new
             self._tasks.respawn(TASK_NAME)
