@@ -148,7 +148,7 @@ def run(args: argparse.Namespace) -> dict:
     by_cell: dict[str, list[dict]] = {c.name: [] for c in cells}
     for r in runs:
         by_cell[r["cell"]].append(r)
-    report = [_cell_report(envelope, c, by_cell[c.name], limits[c.name]) for c in cells]
+    report = [_cell_report(c, by_cell[c.name], limits[c.name]) for c in cells]
     result = {
         "evaluation": "envelope",
         "envelope": envelope.name,
@@ -190,7 +190,7 @@ def _capability(settings: Settings) -> dict:
     return {"tilt_deg": round(float(np.degrees(can.tilt)), 2), "top_airspeed_m_s": round(can.top_airspeed, 2), "climb_rate_m_s": round(can.climb_rate, 2), "yaw_rate_deg_s": round(float(np.degrees(can.yaw_rate)), 1)}
 
 
-def _cell_report(envelope: Envelope, cell: Cell, runs: list[dict], reasons: list[str]) -> dict:
+def _cell_report(cell: Cell, runs: list[dict], reasons: list[str]) -> dict:
     errors = sorted(r["touchdown_error_m"] for r in runs if r["touchdown_error_m"] is not None)
     times = [r["time_s"] for r in runs if r["landed"]]
     on_pad = sum(r["on_pad"] for r in runs)
