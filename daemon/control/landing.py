@@ -375,9 +375,11 @@ class AutonomousLanding:
         height the pad is too close to see whole; the EKF bridges the last
         fraction of a second), but a missing estimate sends land at once.
         The descent is steady in the world (the deck comes up to meet it at
-        the calm moment the commit was timed for). Drifting beyond
-        ``recentre_radius`` while still above the touchdown height
-        un-commits: back up to the final height to centre again.
+        the calm moment the commit was timed for); just above the deck it
+        holds until centred within ``touchdown_radius`` and still (or the
+        timeout). Drifting beyond ``recentre_radius`` while still above the
+        touchdown height un-commits: back up to the final height to centre
+        again.
         """
         s = self.settings
         assert self._committed_at is not None
@@ -386,10 +388,13 @@ class AutonomousLanding:
             if height is not None and inputs.altitude is not None:
                 height = min(height, inputs.altitude)  # the ultrasound is the better judge of the last centimetres
             offset = None if estimate is None else math.hypot(float(estimate.position[0]), float(estimate.position[1]))
+            speed = None if estimate is None else math.hypot(float(estimate.velocity[0]), float(estimate.velocity[1]))
+            # Low, centred and still: the drone's own landing (optical-flow hold over the deck) keeps it there.
             low = height is not None and height <= s.touchdown_height
-            if height is None or low or t - self._committed_at >= s.final_descent_timeout_s:
+            ready = low and offset is not None and speed is not None and offset <= s.touchdown_radius and speed <= s.final_max_speed
+            if height is None or ready or t - self._committed_at >= s.final_descent_timeout_s:
                 self._land_at = t
-                why = "no estimate" if height is None else (f"height {height:.2f} m, centred {offset:.3f} m" if low else "final descent timed out")
+                why = "no estimate" if height is None else (f"height {height:.2f} m, centred {offset:.3f} m" if ready else "final descent timed out")
                 self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"touchdown: land command ({why})"))
                 return Guidance.land()
             assert estimate is not None and offset is not None
