@@ -13,7 +13,6 @@ must show is provoked by the test first. Screenshots go to
 from __future__ import annotations
 
 import asyncio
-import math
 import shutil
 import time
 from pathlib import Path
@@ -129,17 +128,6 @@ async def _take_off(page, product) -> dict:  # noqa: ANN001
     return await _wait_for(product, "take-off and hover", _hovering, 60)
 
 
-async def _airborne_over_the_pad(page, product) -> dict:  # noqa: ANN001
-    """Hovering with vision on the pad, whatever the previous test left (a deadline for each step)."""
-    if not _hovering(await _state(product)):
-        await _take_off(page, product)
-    async with httpx.AsyncClient(base_url=product.url, timeout=10) as client:
-        await _wait_for(product, "vision fixes (a fused estimate)", lambda s: s["fused"] is not None, 60)
-        response = await client.put("/api/setpoint", json={"x": 0.0, "y": 0.0, "z": 1.0, "yaw_deg": 0.0})
-        assert response.status_code == 200, response.text
-    return await _wait_for(product, "the drone over the pad", lambda s: s["truth"] and math.hypot(s["truth"]["x"], s["truth"]["y"]) < 0.3, 60)
-
-
 @pytest.mark.asyncio(**MODULE)
 async def test_console_loads_with_live_video_and_telemetry(page, product):
     await _until(page, "Number(document.querySelector('#video').dataset.frames) > 5", 60, "video")
@@ -176,25 +164,32 @@ LOCK_VIEWS = "({chip: document.querySelector('#pad-lock').textContent, hud: docu
 
 @pytest.mark.asyncio(**MODULE)
 async def test_pad_chip_agrees_with_the_hud_with_the_pad_in_view_and_out_of_it(page, product):
-    await _airborne_over_the_pad(page, product)
-    await _until(page, "(document.querySelector('#hud').dataset.lock || '').startsWith('LOCK')", 30, "the HUD's lock on the pad")
+    # Out of view: standing on the pad, the camera (4.5 cm above it) sees too little of it to lock on.
+    # (Flying it out of view would leave the drone on dead reckoning, which a loaded machine can make drift.)
+    if (await _state(product))["flying"]:
+        await _confirm(page, "#btn-land")
+        await _wait_for(product, "the landing", lambda s: not s["flying"] and (s.get("altitude_m") or 0) < 0.1, 60)
+    await _wait_for(product, "vision results on the deck", lambda s: s["vision_worker"]["alive"] and s["vision_worker"]["fps"] > 0, 60)
+    await _until(page, "document.querySelector('#hud').dataset.lock === 'NONE'", 30, "the HUD without a lock on the deck")
     views = await page.evaluate(LOCK_VIEWS)  # one task: both as the page shows them at one instant
-    assert views["chip"] == views["hud"] and views["hud"].startswith("LOCK"), views
-    await page.screenshot(path=str(ARTIFACTS / "02-pad-in-view.png"))
-    # Fly 2 m aside at 1 m: the camera sees ±0.5 m along x there, so the pad (0.39 m radius) leaves the picture.
-    async with httpx.AsyncClient(base_url=product.url, timeout=10) as client:
-        assert (await client.put("/api/setpoint", json={"x": 2.0, "y": 0.0, "z": 1.0, "yaw_deg": 0.0})).status_code == 200
-        await _until(page, "document.querySelector('#hud').dataset.lock === 'NONE'", 60, "the HUD without the pad")
-        views = await page.evaluate(LOCK_VIEWS)
-        assert views == {"chip": "NONE", "hud": "NONE"}, views
-        assert "warn" in await page.get_attribute("#pad-chip", "class")
-        await page.screenshot(path=str(ARTIFACTS / "03-pad-out-of-view.png"))
-        assert (await client.put("/api/setpoint", json={"x": 0.0, "y": 0.0, "z": 1.0, "yaw_deg": 0.0})).status_code == 200
-    await _until(page, "(document.querySelector('#hud').dataset.lock || '').startsWith('LOCK')", 60, "the pad back in view")
+    assert views == {"chip": "NONE", "hud": "NONE"}, views
+    assert "warn" in await page.get_attribute("#pad-chip", "class")
+    await page.screenshot(path=str(ARTIFACTS / "02-pad-out-of-view.png"))
+    # In view: the test lifts the drone to hover ~1 m over the pad.
+    await _take_off(page, product)
+    await _until(page, "(document.querySelector('#hud').dataset.lock || '').startsWith('LOCK')", 60, "the HUD's lock on the pad")
     views = await page.evaluate(LOCK_VIEWS)
-    assert views["chip"] == views["hud"], views
+    assert views["chip"] == views["hud"] and views["hud"].startswith("LOCK"), views
+    assert "ok" in await page.get_attribute("#pad-chip", "class")
+    await page.screenshot(path=str(ARTIFACTS / "03-pad-in-view.png"))
     # The gamepad has a chip of its own, named so: not "PAD".
     assert await page.text_content("#gamepad-chip .label") == "GAMEPAD"
+    # And back on the deck: out of view again, and no later test inherits a long hover.
+    await _confirm(page, "#btn-land")
+    await _wait_for(product, "the landing", lambda s: not s["flying"], 60)
+    await _until(page, "document.querySelector('#hud').dataset.lock === 'NONE'", 60, "the HUD without a lock after landing")
+    views = await page.evaluate(LOCK_VIEWS)
+    assert views == {"chip": "NONE", "hud": "NONE"}, views
 
 
 LAYOUT = """() => {
@@ -230,7 +225,6 @@ def _assert_layout(layout: dict, size: str) -> None:
 @pytest.mark.parametrize("size, viewport", [("phone", PHONE), ("tablet", TABLET)])
 @pytest.mark.asyncio(**MODULE)
 async def test_every_command_is_on_screen_at_phone_and_tablet_sizes(browser, product, size, viewport):
-    await _airborne_over_the_pad_quietly(product)
     page = await _open(browser, product.url, viewport)
     try:
         await _until(page, "Number(document.querySelector('#video').dataset.frames) > 3 && Number(document.querySelector('#telemetry-count').dataset.updates) > 3", 60, "video and telemetry")
@@ -255,17 +249,30 @@ async def test_every_command_is_on_screen_at_phone_and_tablet_sizes(browser, pro
         await page.close()
 
 
-async def _airborne_over_the_pad_quietly(product: RunningProduct) -> None:
-    """As _airborne_over_the_pad, through the API (the layout tests open pages of their own)."""
-    async with httpx.AsyncClient(base_url=product.url, timeout=10) as client:
-        if not _hovering(await _state(product)):
-            assert (await client.post("/api/takeoff")).status_code == 200
-            await _wait_for(product, "take-off and hover", _hovering, 60)
+@pytest.mark.asyncio(**MODULE)
+async def test_preflight_tab_shows_every_check_and_the_verdict(page, product):
+    async with httpx.AsyncClient(base_url=product.url, timeout=60) as client:
+        names = [check["name"] for check in (await client.get("/api/preflight")).json()["checks"]]
+    await page.click(".tab[data-tab='preflight']")
+    assert await page.is_visible("#tab-preflight") and not await page.is_visible("#tab-flight")
+    await page.click("#btn-preflight")
+    await _until(page, "document.querySelector('#preflight-status').textContent.startsWith('checked at')", 60, "the checks run from the page")
+    rows = await page.evaluate("[...document.querySelectorAll('#preflight-body tr')].map((r) => ({name: r.dataset.check, ok: r.classList.contains('ok'), cells: [...r.cells].map((c) => c.textContent)}))")
+    assert [row["name"] for row in rows] == names, "the page shows every check the daemon runs, in its order"
+    for row in rows:
+        assert row["cells"][1] == ("go" if row["ok"] else "NO-GO") and row["cells"][2] and row["cells"][3], row
+    verdict = await page.text_content("#preflight-go")
+    assert verdict == ("GO" if all(row["ok"] for row in rows) else "NO-GO"), (verdict, rows)
+    # The top bar's chip shows the daemon's latest verdict: the run just made from this page.
+    await _until(page, f"document.querySelector('#preflight-verdict').textContent === {verdict!r}", 30, "the PREFLIGHT chip")
+    await page.screenshot(path=str(ARTIFACTS / "04-preflight.png"))
+    await page.click(".tab[data-tab='flight']")
+    assert await page.is_visible("#tab-flight")
 
 
 @pytest.mark.asyncio(**MODULE)
 async def test_emergency_button_stops_the_drone(page, product):
-    await _airborne_over_the_pad(page, product)
+    await _take_off(page, product)
     await page.click("#btn-emergency")
     stopped = await _wait_for(product, "EMERGENCY", lambda s: s["mode"] == "EMERGENCY", 10)
     await _wait_for(product, "motors cut", lambda s: not s["flying"], 10)

@@ -39,7 +39,10 @@ async def test_take_off_then_land_on_pad(browser, product, settings):
         await _until(page, "document.querySelector('#message').textContent.includes('accepted')", 10, "the landing accepted")
         await _wait_for(product, "the autonomous landing to start", lambda s: s["mode"] == "AUTOLAND" or not s["flying"], 10)
         await page.screenshot(path=str(ARTIFACTS / "08-landing.png"))
+        # The landing flies in real time: while it does, this page would only take CPU from the daemon.
+        await page.close()
         landed = await _wait_for(product, "touch-down", lambda s: not s["flying"] and (s.get("navdata") or {}).get("ctrl_state") == "LANDED", 150)
+        page = await _open(browser, product.url, DESKTOP)
         truth = landed["truth"]
         off_centre = math.hypot(truth["x"], truth["y"])
         print(f"\nlanded {off_centre * 100:.1f} cm from the pad centre (truth), phase {landed['phase']}")
