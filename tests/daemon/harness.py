@@ -162,6 +162,13 @@ class LinkCutter:
         self._back.close()
 
 
+def control_lateness_allowed(settings, beat) -> float:  # noqa: ANN001 - Settings, tests.metronome.Metronome
+    """How late a control tick may come, on this machine right now: one period, plus what the event loop
+    itself was stalled (``beat`` measured it beside the daemon), plus a tenth of that stall for the backlog it
+    leaves (navdata at up to 200 Hz, frames) that the loop works off before the tick comes round, plus 50 ms."""
+    return 1.0 / settings.control.rate_hz + 1.1 * beat.stall_s + 0.05
+
+
 def transitions(daemon: FlightDaemon, kind: str | None = None) -> list:
     return [tr for tr in daemon.transition_log() if kind is None or tr.kind == kind]
 

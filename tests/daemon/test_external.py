@@ -14,7 +14,7 @@ import pytest
 import websockets
 
 from daemon.interface import CommandRejected, Mode, SetPointOutOfRange, VelocityCommand
-from tests.daemon.harness import flight, wait_until
+from tests.daemon.harness import control_lateness_allowed, flight, wait_until
 from tests.metronome import Metronome
 from web.app import create_app
 from web.server import bind_socket, serve
@@ -102,7 +102,7 @@ async def test_take_off_again_after_an_emergency(settings, tmp_path) -> None:
         await daemon.takeoff()
         await wait_until(lambda: truth.latest["ctrl_state"] in ("TAKEOFF", "FLYING", "HOVERING") and not truth.latest["state_bits"] & (1 << 31), 15, "take-off after the emergency")
         assert daemon.core.mode is Mode.MANUAL
-        # Resetting the emergency takes navdata round trips, never inside a tick: the control loop paused no more
-        # than one tick beyond the loop's own stall (measured beside it) and 50 ms.
-        limit = 1.0 / settings.control.rate_hz + beat.stall_s + 0.05
+        # Resetting the emergency takes navdata round trips, never inside a tick: the control loop paused no
+        # longer than the loop itself allowed it.
+        limit = control_lateness_allowed(settings, beat)
         assert daemon.control_gap_max_s <= limit, f"the emergency reset blocked the control loop for {daemon.control_gap_max_s:.3f} s"

@@ -15,7 +15,7 @@ import asyncio
 import pytest
 
 from daemon.interface import CommandRejected, LandingRequest, SetPoint, VisionProfileUpdate
-from tests.daemon.harness import LinkCutter, flight, on_pad, transitions, wait_until
+from tests.daemon.harness import LinkCutter, control_lateness_allowed, flight, on_pad, transitions, wait_until
 from tests.metronome import Metronome
 
 pytestmark = [pytest.mark.timeout(180), pytest.mark.realtime]
@@ -53,9 +53,8 @@ async def test_navdata_loss_hovers_after_half_a_second_and_lands_after_three(set
         await wait_until(lambda: first(daemon, "safety", "land: navdata") is not None, 10, "the land rule")
         land = first(daemon, "safety", "land: navdata")
         gap = land.t - hover.t
-        # Each rule fires on the first control tick past its threshold of silence: up to one tick late, plus
-        # whatever the loop itself was stalled (measured), plus 50 ms for the telemetry of the daemon's own clock.
-        margin = 1.0 / settings.control.rate_hz + beat.stall_s + 0.05
+        # Each rule fires on the first control tick past its threshold of silence: as late as a tick may come.
+        margin = control_lateness_allowed(settings, beat)
         expected = safety.navdata_land_s - safety.navdata_hover_s
         print(f"navdata loss: hover → land after {gap:.2f} s (expected {expected:.2f} ± {margin:.2f})")
         assert abs(gap - expected) <= margin, f"hover at {safety.navdata_hover_s} s and land at {safety.navdata_land_s} s of silence, {gap:.2f} s apart"
@@ -96,12 +95,16 @@ flying = true
         assert during, "no truth during the dropout"
         lowest = min(line["height_above_surface"] for line in during)
         assert all(line["ctrl_state"] not in ("LANDING", "LANDED") for line in during), "landed without seeing the pad"
-        assert lowest > 0.3, f"descended to {lowest:.2f} m without vision"
-        planner = transitions(daemon, "planner")
-        assert not any(tr.target == "FINAL" and tr.t >= dropout_t for tr in planner), "entered FINAL blind"
-        reactions = [tr for tr in planner if tr.target in ("GO_AROUND", "FALLBACK", "ABORT") and tr.t >= dropout_t]
+        assert lowest > settings.landing.touchdown_height, f"descended to {lowest:.2f} m without vision"
+        # A pad out of view is ridden out on the EKF's prediction while its std allows (there is no fixed
+        # lost-timeout): the descent may go on a little, but never into a committed touchdown, and as the
+        # std grows past what the height tolerates the planner goes around.
+        after = [tr for tr in transitions(daemon, "planner") if tr.t >= dropout_t]
+        assert not any(tr.reason.startswith("commit") for tr in after), "committed to a touchdown without seeing the pad"
+        reactions = [tr for tr in after if tr.target in ("GO_AROUND", "FALLBACK", "ABORT")]
         assert reactions, "the planner did not react to losing the pad"
-        assert "lost" in reactions[0].reason or "uncertain" in reactions[0].reason
+        assert "std" in reactions[0].reason or "out of view" in reactions[0].reason or "no pad estimate" in reactions[0].reason, reactions[0].reason
+        print(f"reacted {reactions[0].t - dropout_t:.2f} s after the cut ({reactions[0].reason}), lowest {lowest:.2f} m")
 
 
 async def test_vision_worker_kill_restarts_while_dead_reckoning_holds(settings, tmp_path) -> None:
@@ -127,9 +130,9 @@ async def test_vision_worker_kill_restarts_while_dead_reckoning_holds(settings, 
         back = next(tr for tr in transitions(daemon, "safety") if tr.target == "VISION_OK" and tr.t > died[0].t)
         # The respawn never blocks the loop: a blocking one would stand it still while the new worker starts up
         # (its imports take a second or more), so no beat of the 5 ms metronome could fall in between; and the
-        # control loop paused no longer than one tick beyond what the loop itself was stalled.
+        # control loop paused no longer than the loop itself allowed it.
         assert beat.ticks_between(died[0].t, back.t) > 0, "the event loop stood still while the worker restarted"
-        limit = 1.0 / settings.control.rate_hz + beat.stall_s + 0.05
+        limit = control_lateness_allowed(settings, beat)
         print(f"worker down {back.t - died[0].t:.2f} s; longest control pause {daemon.control_gap_max_s * 1000:.0f} ms, loop stall {beat.stall_s * 1000:.0f} ms")
         assert daemon.control_gap_max_s <= limit, f"control loop paused {daemon.control_gap_max_s:.3f} s, the loop itself {beat.stall_s:.3f} s"
         assert all(on_pad(line, 0.3) for line in truth.lines[-100:]), "drifted off the pad during the outage"

@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 from daemon import recorder as rec
 from daemon.interface import LandingRequest, Mode, SetPoint
 from daemon.replay import replay
-from tests.daemon.harness import flight, on_pad, transitions, wait_until
+from tests.daemon.harness import control_lateness_allowed, flight, on_pad, transitions, wait_until
 from tests.metronome import Metronome
 
 ON_DECK = """
@@ -44,8 +44,8 @@ async def test_take_off_hover_over_pad_and_land(settings, tmp_path) -> None:
         assert snap.fused is not None and snap.fused.std is not None and snap.fused.std[0] < 0.1
         print(f"control {snap.rates.control_hz:.1f} Hz, telemetry {snap.rates.telemetry_hz:.1f} Hz, vision {snap.rates.vision_fps:.1f} fps, longest control pause {daemon.control_gap_max_s * 1000:.0f} ms")
         assert snap.link.connected and snap.vision_worker.alive
-        # No control pause beyond one tick plus what the loop itself was stalled (measured beside it) and 50 ms.
-        assert daemon.control_gap_max_s <= 1.0 / settings.control.rate_hz + beat.stall_s + 0.05, f"the control loop stalled (loop: {beat.stall_s * 1000:.0f} ms)"
+        # No control pause beyond what the loop itself allowed (its stall measured beside it).
+        assert daemon.control_gap_max_s <= control_lateness_allowed(settings, beat), f"the control loop stalled (loop: {beat.stall_s * 1000:.0f} ms)"
         # Telemetry to a consumer at the configured rate (the absolute rate is `helideck bench web`'s): as many
         # snapshots as a plain timer at snapshot_hz in the same loop ticks, less one at each window edge.
         async with Metronome(1.0 / settings.daemon.snapshot_hz) as pace:
