@@ -206,6 +206,15 @@ LAYOUT = """() => {
 }""" % COMMANDS
 
 
+REACHED = """(selector) => {
+  const el = document.querySelector(selector);
+  el.scrollIntoView({block: 'center'});
+  const r = el.getBoundingClientRect();
+  const hit = document.elementFromPoint(r.left + r.width / 2, r.top + r.height / 2);
+  return {visible: !!hit && (hit === el || el.contains(hit)), bottom: r.bottom, viewport: window.innerHeight};
+}"""
+
+
 def _assert_layout(layout: dict, size: str) -> None:
     vw, vh = layout["viewport"]["w"], layout["viewport"]["h"]
     for selector, b in layout["commands"].items():
@@ -239,6 +248,11 @@ async def test_every_command_is_on_screen_at_phone_and_tablet_sizes(browser, pro
         for selector, b in scrolled["commands"].items():
             assert b["visible"] and b["bottom"] <= scrolled["viewport"]["h"], f"{size}, scrolled: {selector} {b}"
         await page.screenshot(path=str(ARTIFACTS / f"{size}-scrolled.png"))
+        # Commands inside the page (the set-point form's Go, the tabs) are reached by scrolling, and then
+        # the command bar does not cover them.
+        for selector in ("#btn-setpoint", ".tab[data-tab='preflight']"):
+            reached = await page.evaluate(REACHED, selector)
+            assert reached["visible"] and reached["bottom"] <= reached["viewport"], f"{size}: {selector} cannot be reached: {reached}"
         # The chip strip scrolls: its last chip can be brought into view.
         if layout["strip"]["scrollWidth"] > layout["strip"]["clientWidth"]:
             await page.evaluate("document.querySelector('.status-strip').scrollLeft = 1e6")
