@@ -302,10 +302,14 @@ class PadEkf:
             x[VX], x[VY], x[VZD] = c * v[0] - sn * v[1], sn * v[0] + c * v[1], v[2]  # the ship's velocity is 0 a priori
             self._imu_yaw = nav.yaw
         if self._x is not None:
-            # A restart on vision redoes the drone's pose; what was learnt of the ship and the sea stays.
-            keep = [SX, SY, TURN, W2]
+            # A restart on vision redoes the drone's pose; what was learnt of the ship and the sea stays
+            # (the heave too: the fix's height is over the deck as it is now, not over its mean level).
+            keep = [H, HV, SX, SY, TURN, W2]
             x[keep] = self._x[keep]
             p[np.ix_(keep, keep)] = self._p[np.ix_(keep, keep)]
+            x[ZD] = float(fix.position[2]) + x[H]
+            p[ZD, keep] = p[keep, ZD] = p[H, keep]  # zd = fix height + h
+            p[ZD, ZD] = r[2, 2] + p[H, H]
             self._counts["reinitialised"] += 1
         self._x, self._p, self._t = x, p, fix.t
         self._last_vision_t = fix.t
