@@ -28,6 +28,7 @@ from daemon.control.guidance import Guidance, GuidanceKind
 from daemon.control.landing import AutonomousLanding, LandingInputs
 from daemon.control.pid import Move, PositionController, Setpoint, clamp_setpoint, validate_setpoint
 from daemon.control.thesis_planner import ThesisPlanner
+from daemon.control.view import CameraView, ViewKeeper
 from daemon.interface import CommandRejected, Mode, SetPointOutOfRange
 from daemon.settings import Settings
 from drivers.ardrone2.navdata import CtrlState, DroneState, Navdata
@@ -106,6 +107,16 @@ class FlightCore:
         self._search_dr = DeadReckoning(settings.filter.dead_reckoning)
         self.controller = PositionController(settings.control)  # thesis Table 4.2
         self.landing_controller = PositionController(settings.control.autonomous)
+        landing = settings.landing
+        self.view_keeper = ViewKeeper(
+            CameraView.of(settings.camera(settings.vision.camera)),
+            settings.driver.drone_config.euler_angle_max,
+            settings.pad.disc_radius,
+            math.radians(landing.view_margin_deg),
+            landing.view_tilt_time_s,
+            math.radians(landing.view_yaw_min_tilt_deg),
+            math.radians(landing.view_yaw_rate_deg_s),
+        )
         self.mode: Mode = Mode.MANUAL
         self.planner: AutonomousLanding | ThesisPlanner | None = None
         self.setpoint: Setpoint | None = None
@@ -221,6 +232,7 @@ class FlightCore:
         self._search_dr = DeadReckoning(self.settings.filter.dead_reckoning)  # a new search starts from here
         self.controller.reset()
         self.landing_controller.reset()
+        self.view_keeper.reset()
         self._set_mode(t, Mode.AUTOLAND, f"{planner} landing started")
 
     def abort_landing(self, t: float | None = None, reason: str = "operator abort") -> None:
@@ -467,7 +479,13 @@ class FlightCore:
             return None, "planner: no estimate, hovering", False
         if not isinstance(self.planner, AutonomousLanding):
             return self.controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
-        move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+        if guidance.local:  # the pad never seen: nothing to keep in view, the nose stays put
+            self.setpoint = Setpoint(self.setpoint.position, estimate.yaw, self.setpoint.velocity)
+            move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+        else:
+            self.setpoint = Setpoint(self.setpoint.position, self.view_keeper.yaw(t, estimate.yaw), self.setpoint.velocity)
+            move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+            move = self.view_keeper.limit(t, move, estimate.position, estimate.yaw)
         return self._with_climb_feedforward(move, self.setpoint, estimate), "", False
 
     def _with_climb_feedforward(self, move: Move, setpoint: Setpoint, estimate: FusedEstimate) -> Move:

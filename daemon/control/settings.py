@@ -112,6 +112,10 @@ class LandingSettings(BaseModel):
         gt=0, lt=1, description="FALLBACK and ABORT land only this surely over the deck (by the estimate); else they follow the pad estimate back over it first"
     )
     battery_min_percent: float = Field(ge=0, le=100, description="below this during approach → ABORT (land now, here)")
+    view_margin_deg: float = Field(ge=0, lt=20, description="the pad's disc is kept this far inside the camera's view when tilting (daemon/control/view.py)")
+    view_tilt_time_s: float = Field(gt=0, description="s, time constant of the steady tilt (the wind's) the nose is turned across")
+    view_yaw_min_tilt_deg: float = Field(ge=0, description="a steady tilt below this leaves the nose where it is")
+    view_yaw_rate_deg_s: float = Field(gt=0, description="the nose turns across the steady tilt at most this fast")
 
 
 class SafetySettings(BaseModel):

@@ -120,13 +120,17 @@ def test_the_top_airspeed_is_what_the_simulated_airframe_reaches(settings):
 def test_cells_outside_the_envelope_follow_from_the_configured_tilt_and_drag(envelope, settings):
     reasons = {c.name: physical_limits(envelope, c, settings) for c in envelope.cells}
     assert not reasons["thesis-calm"] and not reasons["hidden-moderate-turning"]
-    assert "exceeds the top airspeed 4.2 m/s at 12.0° tilt" in reasons["thesis-strong-wind"][0]
     assert any(reasons.values()) and not all(reasons.values())
-    steeper = settings.model_copy(update={"driver": settings.driver.model_copy(update={"drone_config": settings.driver.drone_config.model_copy(update={"euler_angle_max_deg": 25.0})})})
-    assert not physical_limits(envelope, envelope.cell("thesis-moderate-wind"), steeper)  # 6 m/s apparent < 9.2 m/s at 25°
-    assert physical_limits(envelope, envelope.cell("thesis-rough-storm"), steeper)  # 10.5 m/s apparent: still too much
-    draggier = settings.model_copy(update={"sim": settings.sim.model_copy(update={"flight": settings.sim.flight.model_copy(update={"drag_per_s": 1.0})})})
-    assert physical_limits(envelope, envelope.cell("thesis-calm"), draggier)  # top airspeed halves to 2.1 m/s
+
+    def tilted(degrees: float):
+        return settings.model_copy(update={"driver": settings.driver.model_copy(update={"drone_config": settings.driver.drone_config.model_copy(update={"euler_angle_max_deg": degrees})})})
+
+    indoor, outdoor = tilted(12.0), tilted(25.0)  # the SDK's indoor default, and what a drone needs over a ship
+    assert "exceeds the top airspeed 4.2 m/s at 12.0° tilt" in physical_limits(envelope, envelope.cell("thesis-strong-wind"), indoor)[0]
+    assert not physical_limits(envelope, envelope.cell("thesis-moderate-wind"), outdoor)  # 6 m/s apparent < 9.2 m/s at 25°
+    assert physical_limits(envelope, envelope.cell("thesis-rough-storm"), outdoor)  # 10.5 m/s apparent: still too much
+    draggier = settings.model_copy(update={"sim": settings.sim.model_copy(update={"flight": settings.sim.flight.model_copy(update={"drag_per_s": 2.0})})})
+    assert physical_limits(envelope, envelope.cell("thesis-calm"), draggier)  # top airspeed a quarter: 2.3 m/s at 25°
     slow_climb = settings.model_copy(update={"driver": settings.driver.model_copy(update={"drone_config": settings.driver.drone_config.model_copy(update={"control_vz_max_mm_s": 300.0})})})
     assert any("heaves" in r for r in physical_limits(envelope, envelope.cell("thesis-rough-sea"), slow_climb))
 

@@ -1,0 +1,84 @@
+"""Keeping the pad in the bottom camera's view: the tilt window and the nose across the steady tilt."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from daemon.control.pid import Move
+from daemon.control.view import CameraView, ViewKeeper, tilt_window
+from drivers.simulator.ship import rotation_rpy
+
+
+def _disc_in_image(camera, body_pad, height, roll, pitch, radius, margin_px=0.0):
+    """Project the pad's rim (real camera model and mounting) for a body ``height`` above it, tilted by
+    (roll, pitch), the pad centre at ``body_pad`` (ahead, left) from the body: all rim points inside the image?"""
+    r_lb = rotation_rpy(roll, pitch, 0.0)
+    centre = np.array([0.0, 0.0, height]) + r_lb @ camera.offset_vector  # camera centre, body at (0, 0, height)
+    r_lc = r_lb @ camera.r_bc
+    inside = []
+    for a in np.linspace(0.0, 2 * math.pi, 24, endpoint=False):
+        point = np.array([body_pad[0] + radius * math.cos(a), body_pad[1] + radius * math.sin(a), 0.0])
+        pc = r_lc.T @ (point - centre)
+        u, v = camera.fx * pc[0] / pc[2] + camera.cx, camera.fy * pc[1] / pc[2] + camera.cy
+        inside.append(pc[2] > 0 and margin_px <= u <= camera.width - margin_px and margin_px <= v <= camera.height - margin_px)
+    return all(inside)
+
+
+def test_camera_view_half_angles_follow_the_mounting(settings):
+    camera = settings.camera("sim")
+    view = CameraView.of(camera)
+    assert math.degrees(view.half_x) == pytest_approx(math.degrees(math.atan(camera.cy / camera.fy)))  # the nose at the image's top
+    assert math.degrees(view.half_y) == pytest_approx(math.degrees(math.atan(camera.cx / camera.fx)))
+
+
+def pytest_approx(value):
+    import pytest
+
+    return pytest.approx(value, abs=1e-9)
+
+
+def test_every_tilt_inside_the_window_keeps_the_disc_in_the_image(settings):
+    camera = settings.camera("sim")
+    view = CameraView.of(camera)
+    radius, tilt_max = settings.pad.disc_radius, math.radians(25.0)
+    rng = np.random.default_rng(4)
+    checked = 0
+    for _ in range(400):
+        height = rng.uniform(2.0, 10.0)  # high enough for the whole disc to fit
+        ahead, left = rng.uniform(-0.8, 0.8) * height * 0.4, rng.uniform(-0.8, 0.8) * height * 0.7
+        window = tilt_window(view, ahead, left, height, radius, math.radians(2.0), tilt_max)
+        if window.pitch is None or window.roll is None:
+            continue  # the pad already near the edge level: no window
+        for pitch in np.linspace(*window.pitch, 4):
+            for roll in np.linspace(*window.roll, 4):
+                if math.hypot(pitch, roll) <= tilt_max:
+                    assert _disc_in_image(camera, (ahead, left), height, roll, pitch, radius), (height, ahead, left, pitch, roll)
+                    checked += 1
+        # ...and a tilt well beyond it loses the disc.
+        assert not _disc_in_image(camera, (ahead, left), height, 0.0, window.pitch[1] + math.radians(8.0), radius)
+    assert checked > 1000
+
+
+def test_the_window_never_holds_back_the_tilt_the_wind_needs_and_the_nose_turns_across_it(settings):
+    camera = settings.camera("sim")
+    tilt_max = math.radians(25.0)
+    keeper = ViewKeeper(CameraView.of(camera), tilt_max, settings.pad.disc_radius, math.radians(3.0), 2.0, math.radians(5.0), math.radians(30.0))
+    position = np.array([0.0, 0.0, 1.0])  # right over the pad, 1 m up: the disc fills the view's narrow axis
+    t, yaw = 0.0, 0.0
+    # Holding against a wind from +x: a steady 20° pitch toward +x (far beyond the narrow axis' window at 1 m).
+    for _ in range(300):
+        limited = keeper.limit(t, Move(0.0, 0.8, 0.0, 0.0), position, yaw)
+        t += 1 / 30
+    assert limited.pitch > 0.75  # the steady tilt passes: holding against the wind comes first
+    transient = keeper.limit(t, Move(0.0, -0.9, 0.0, 0.0), position, yaw)
+    assert transient.pitch > -0.9  # a swing the other way is held back
+    # The nose turns (at most 30°/s) until the tilt lies across it, along the image's wide axis.
+    targets = []
+    for _ in range(150):
+        targets.append(keeper.yaw(t, yaw))
+        t += 1 / 30
+    steps = np.abs(np.diff(targets))
+    assert max(steps) <= math.radians(30.0) / 30 + 1e-9
+    assert abs(abs(targets[-1]) - math.pi / 2) < 1e-6
