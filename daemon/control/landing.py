@@ -377,9 +377,10 @@ class AutonomousLanding:
         The descent is steady in the world (the deck comes up to meet it at
         the calm moment the commit was timed for); just above the deck it
         holds until centred within ``touchdown_radius`` and still (or the
-        timeout). Drifting beyond ``recentre_radius`` while still above the
-        touchdown height un-commits: back up to the final height to centre
-        again.
+        timeout), the deck pressing against it lands at once. Drifting beyond
+        ``recentre_radius`` while still above the touchdown height, or not
+        being down by the timeout, un-commits: back up to the final height to
+        commit again.
         """
         s = self.settings
         assert self._committed_at is not None
@@ -389,21 +390,23 @@ class AutonomousLanding:
                 height = min(height, inputs.altitude)  # the ultrasound is the better judge of the last centimetres
             offset = None if estimate is None else math.hypot(float(estimate.position[0]), float(estimate.position[1]))
             speed = None if estimate is None else math.hypot(float(estimate.velocity[0]), float(estimate.velocity[1]))
-            # Low, centred and still: the drone's own landing (optical-flow hold over the deck) keeps it there.
+            # Low, centred and still: the drone's own landing (optical-flow hold over the deck) keeps it there. The
+            # deck come up against it (or the wait to centre over): land now. Not down by the timeout: the deck got
+            # away from the descent (the swell's timing was off), so go back up and time it again.
             low = height is not None and height <= s.touchdown_height
+            touching = height is not None and height <= s.touchdown_contact_height
             ready = low and offset is not None and speed is not None and offset <= s.touchdown_radius and speed <= s.final_max_speed
-            if height is None or ready or t - self._committed_at >= s.final_descent_timeout_s:
+            timed_out = t - self._committed_at >= s.final_descent_timeout_s
+            if height is None or ready or touching or (low and timed_out):
                 self._land_at = t
-                why = "no estimate" if height is None else (f"height {height:.2f} m, centred {offset:.3f} m" if ready else "final descent timed out")
+                why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + ("" if ready else (", on the deck" if touching else ", timed out centring"))
                 self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"touchdown: land command ({why})"))
                 return Guidance.land()
+            if timed_out and estimate is not None:
+                return self._uncommit(t, estimate, f"not down {s.final_descent_timeout_s:.0f} s after the commit (at {height:.2f} m): the deck got away")
             assert estimate is not None and offset is not None
             if offset > s.recentre_radius and self.phase is Phase.FINAL:
-                self._committed_at = None
-                final_z = self._final_z(estimate)
-                self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m, back up to {final_z:.2f} m"))
-                self._last_tick = t
-                return self._setpoint((0.0, 0.0, final_z))
+                return self._uncommit(t, estimate, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m")
             dt = 0.0 if self._last_tick is None else max(0.0, min(t - self._last_tick, 0.2))
             floor = estimate.deck_heave + s.touchdown_height - 0.03  # just below the touchdown height over the deck now
             self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, floor)
@@ -415,6 +418,14 @@ class AutonomousLanding:
             elif t - self._land_at >= s.landed_confirm_s:
                 self._enter(t, Phase.LANDED, f"{s.landed_confirm_s:.0f} s since the land command")
         return Guidance.land()
+
+    def _uncommit(self, t: float, estimate: FusedEstimate, why: str) -> Guidance:
+        """Back from the committed descent to FINAL's hold, to commit again."""
+        self._committed_at = None
+        final_z = self._final_z(estimate)
+        self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"{why}; back up to {final_z:.2f} m"))
+        self._last_tick = t
+        return self._setpoint((0.0, 0.0, final_z))
 
     def _go_around(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings

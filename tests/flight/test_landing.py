@@ -190,7 +190,7 @@ def test_battery_low_aborts_and_lands_here(settings):
 def test_final_waits_for_a_calm_deck(settings):
     planner = landing_planner(settings)
     drone = Fake([0.0, 0.0, 1.0])
-    drone.heave_rate = 0.3  # deck moving fast
+    drone.heave_rate = 0.45  # deck moving fast (and still at contact)
     t, g = run(planner, drone, 20.0, until=lambda p, g: p.phase is Phase.FINAL)
     t, g = run(planner, drone, 2.0, t0=t)
     assert not planner.committed
@@ -219,7 +219,7 @@ def test_final_commits_for_a_calm_deck_at_contact_not_now(settings):
     assert not planner.committed
     # The crest arrives just as the drone, sinking from final_z, reaches the touchdown height over it: rising fast now.
     swell(math.pi / 2 - w * (final_z - amp - s.touchdown_height) / s.final_descent_speed)
-    assert drone.heave_rate > 3 * s.heave_rate_max
+    assert drone.heave_rate > s.heave_rate_max
     t, g = run(planner, drone, 0.05, t0=t, follow=False)
     assert planner.committed and "deck calm at contact" in planner.transitions[-1].reason
 
@@ -235,6 +235,24 @@ def test_a_committed_descent_that_drifts_off_centre_goes_back_up_to_centre_again
     assert g.setpoint.position == (0.0, 0.0, settings.landing.final_height)
     t, g = run(planner, drone, 30.0, t0=t, until=lambda p, g: g.kind is GuidanceKind.LAND)
     assert g.kind is GuidanceKind.LAND and math.hypot(*drone.position[:2]) < settings.landing.final_radius
+
+
+def test_a_committed_descent_lands_when_the_deck_meets_it_and_goes_back_up_when_the_deck_gets_away(settings):
+    s = settings.landing
+    planner = landing_planner(settings)
+    drone = Fake([0.0, 0.0, 1.0])
+    t, g = run(planner, drone, 30.0, until=lambda p, g: p.committed)
+    drone.position[:2] = [s.touchdown_radius + 0.01, 0.0]  # not centred enough to land by choice...
+    drone.position[2] = s.touchdown_contact_height - 0.01  # ...but the deck has come up against the drone
+    _, g = run(planner, drone, 0.05, t0=t, follow=False)
+    assert g.kind is GuidanceKind.LAND and "on the deck" in planner.transitions[-1].reason
+
+    planner = landing_planner(settings)
+    drone = Fake([0.0, 0.0, 1.0])
+    t, g = run(planner, drone, 30.0, until=lambda p, g: p.committed)
+    t, g = run(planner, drone, s.final_descent_timeout_s + 0.01, t0=t, follow=False)  # the deck sinks as fast as the drone
+    assert not planner.committed and "the deck got away" in planner.transitions[-1].reason
+    assert g.kind is GuidanceKind.SETPOINT and g.setpoint.position[2] == pytest.approx(s.final_height)  # to commit again
 
 
 def test_go_around_climbs_a_bounded_height_and_never_down(settings):
