@@ -103,7 +103,9 @@ def test_no_navdata_at_all_fails_rate_and_loss(calibrated):
 
 def test_the_drones_configuration_is_checked_key_by_key(calibrated):
     drone = calibrated.driver.drone_config
-    factory = {"control:altitude_max": "3000", "control:euler_angle_max": f"{math.radians(25):.6f}", "video:video_channel": "0"}
+    # A drone that kept its factory settings (3 m ceiling, front camera) and a tilt other than the configured one.
+    other_tilt = drone.euler_angle_max + math.radians(5.0)
+    factory = {"control:altitude_max": "3000", "control:euler_angle_max": f"{other_tilt:.6f}", "video:video_channel": "0"}
     assert failed(evaluate(healthy(calibrated, drone_config=factory), calibrated)) == ["altitude_max", "euler_angle_max", "video_channel"]
     unread = evaluate(healthy(calibrated, drone_config=None, config_error="no configuration from 192.168.1.1:5559 within 3.0 s"), calibrated)
     assert failed(unread) == ["altitude_max", "euler_angle_max", "video_channel"]
