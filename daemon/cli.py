@@ -27,6 +27,7 @@ COMMANDS: tuple[str, ...] = (
     "sim",
     "inspect",
     "run",
+    "preflight",
     "replay",
     "pad",
     "calibrate",

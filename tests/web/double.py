@@ -22,6 +22,8 @@ from daemon.interface import (
     LinkStatus,
     Mode,
     PoseView,
+    PreflightCheck,
+    PreflightReport,
     Rates,
     RecordingStatus,
     SetPoint,
@@ -32,6 +34,7 @@ from daemon.interface import (
     VisionProfileUpdate,
     VisionWorkerStatus,
 )
+from estimation.hsv import HsvProfile
 
 LIMITS = {"x": (-5.0, 5.0), "y": (-5.0, 5.0), "z": (0.0, 10.0), "yaw_deg": (-180.0, 180.0)}
 
@@ -142,5 +145,13 @@ class DaemonDouble:
                 raise SetPointOutOfRange(name, value, -1.0, 1.0)
         self.commands.append(("external", command))
 
+    async def save_vision_profile(self, name: str, profile: HsvProfile) -> VisionConfig:
+        self.vision = self.vision.model_copy(update={"profiles": sorted({*self.vision.profiles, name})})
+        self.commands.append(("save_profile", name))
+        return self.vision
+
     def recording_path(self) -> Path | None:
         return self.recording
+
+    async def preflight(self) -> PreflightReport:
+        return PreflightReport(go=True, checks=[PreflightCheck(name="battery", ok=True, value="80 %", limit=">= 40 %", advice="")])
