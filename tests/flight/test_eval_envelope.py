@@ -65,14 +65,17 @@ def test_a_run_that_never_lands_ends_as_a_failure_with_its_last_transitions(caps
 
 
 def test_outside_cells_are_listed_with_their_reason_and_not_run_unless_asked(capsys):
-    assert main(["eval", "envelope", "--cells", "thesis-strong-*,thesis-rough-storm", "--runs-per-cell", "1", "--json", "--max-time", "0.5"]) == 0
+    # The tilt pinned, so which cells are outside does not move with config.toml: at 25° strong wind on a ship underway.
+    pinned = ["--set", "driver.drone_config.euler_angle_max_deg=25"]
+    assert main(["eval", "envelope", "--cells", "thesis-rough-*,hidden-strong-underway", "--runs-per-cell", "1", "--json", "--max-time", "0.5", *pinned]) == 0
     result = json.loads(capsys.readouterr().out)
     names = {c["name"]: c for c in result["cells"]}
-    storm = names["thesis-rough-storm"]  # named exactly: run (here for half a simulated second), reported apart
-    strong = names["thesis-strong-wind"]  # matched by a pattern only: listed, not run
-    assert storm["outside_envelope"] and storm["runs"] == 1 and "top airspeed" in storm["outside_reasons"][0]
-    assert strong["outside_envelope"] and strong["runs"] == 0 and strong["outside_reasons"]
-    assert result["summary"]["runs"] == 0 and result["outside_summary"]["runs"] == 1
+    named = names["hidden-strong-underway"]  # named exactly: run (here for half a simulated second), reported apart
+    matched = names["thesis-rough-storm"]  # matched by a pattern only: listed, not run
+    assert named["outside_envelope"] and named["runs"] == 1 and "top airspeed 9.1 m/s at 25.0° tilt" in named["outside_reasons"][0]
+    assert matched["outside_envelope"] and matched["runs"] == 0 and matched["outside_reasons"]
+    assert not names["thesis-rough-sea"]["outside_envelope"] and names["thesis-rough-sea"]["runs"] == 1
+    assert result["summary"]["runs"] == 1 and result["outside_summary"]["runs"] == 1
 
 
 @pytest.mark.parametrize(
