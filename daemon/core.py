@@ -28,6 +28,7 @@ from daemon.control.guidance import Guidance, GuidanceKind
 from daemon.control.landing import AutonomousLanding, LandingInputs
 from daemon.control.pid import Move, PositionController, Setpoint, clamp_setpoint, validate_setpoint
 from daemon.control.thesis_planner import ThesisPlanner
+from daemon.control.view import CameraView, ViewKeeper
 from daemon.interface import CommandRejected, Mode, SetPointOutOfRange
 from daemon.settings import Settings
 from drivers.ardrone2.navdata import CtrlState, DroneState, Navdata
@@ -100,12 +101,22 @@ class FlightCore:
     def __init__(self, settings: Settings, estimator: Literal["ekf", "baseline"] = "ekf") -> None:
         self.settings = settings
         self.estimator = estimator
-        self.ekf = PadEkf(settings.ekf)
+        self.ekf = PadEkf(settings.ekf, settings.deck)
         self.baseline = BaselineEstimator(settings.filter)
         # Dead reckoning in a local frame anchored where a search began, for searching before the pad was ever seen.
         self._search_dr = DeadReckoning(settings.filter.dead_reckoning)
         self.controller = PositionController(settings.control)  # thesis Table 4.2
         self.landing_controller = PositionController(settings.control.autonomous)
+        landing = settings.landing
+        self.view_keeper = ViewKeeper(
+            CameraView.of(settings.camera(settings.vision.camera)),
+            settings.driver.drone_config.euler_angle_max,
+            settings.pad.disc_radius,
+            math.radians(landing.view_margin_deg),
+            landing.view_tilt_time_s,
+            math.radians(landing.view_yaw_min_tilt_deg),
+            math.radians(landing.view_yaw_rate_deg_s),
+        )
         self.mode: Mode = Mode.MANUAL
         self.planner: AutonomousLanding | ThesisPlanner | None = None
         self.setpoint: Setpoint | None = None
@@ -235,6 +246,7 @@ class FlightCore:
         self._search_dr = DeadReckoning(self.settings.filter.dead_reckoning)  # a new search starts from here
         self.controller.reset()
         self.landing_controller.reset()
+        self.view_keeper.reset()
         self._set_mode(t, Mode.AUTOLAND, f"{planner} landing started")
 
     def abort_landing(self, t: float | None = None, reason: str = "operator abort") -> None:
@@ -479,8 +491,25 @@ class FlightCore:
         self.setpoint = Setpoint(clamp_setpoint(np.array(sp.position), self.settings.control), sp.yaw, sp.velocity)
         if estimate is None:
             return None, "planner: no estimate, hovering", False
-        controller = self.landing_controller if isinstance(self.planner, AutonomousLanding) else self.controller
-        return controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
+        if not isinstance(self.planner, AutonomousLanding):
+            return self.controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
+        if guidance.local:  # the pad never seen: nothing to keep in view, the nose stays put
+            self.setpoint = Setpoint(self.setpoint.position, estimate.yaw, self.setpoint.velocity)
+            move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+        else:
+            self.setpoint = Setpoint(self.setpoint.position, self.view_keeper.yaw(t, estimate.yaw), self.setpoint.velocity)
+            move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+            move = self.view_keeper.limit(t, move, estimate.position, estimate.yaw)
+        return self._with_climb_feedforward(move, self.setpoint, estimate), "", False
+
+    def _with_climb_feedforward(self, move: Move, setpoint: Setpoint, estimate: FusedEstimate) -> Move:
+        """Gaz is a vertical-speed set-point: add the one the set-point asks for in the world — its own rate over
+        the deck plus the deck's heave rate — instead of waiting for the height error to grow. The autonomous
+        planner's heights are over the deck's mean level, so in a swell this is its own climb or sink only and
+        the drone holds still while the deck heaves below it; the touchdown is timed for a calm moment."""
+        vz_max = self.settings.driver.drone_config.vz_max
+        gaz = max(-1.0, min(1.0, move.gaz + (setpoint.velocity[2] + estimate.deck_heave_rate) / vz_max))
+        return Move(move.roll, move.pitch, gaz, move.yaw)
 
     # ---- snapshot & helpers ---------------------------------------------------------
 
