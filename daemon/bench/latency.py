@@ -10,8 +10,9 @@ after it (:class:`daemon.components.control.FixLatency`). The PCMD goes on the
 wire with the driver's next keep-alive, at most ``1 / [driver] keepalive_hz``
 later; that part is the driver's and is not counted.
 
-Both ways of scheduling are measured in one run, because the machine is
-shared and only ratios within a run compare: control ticks woken at once by a
+Both ways of scheduling are measured in one run (each with a simulator of
+its own, from the same start), because the machine is shared and only
+ratios within a run compare: control ticks woken at once by a
 new fix (``[daemon] control_on_fix = true``, bounded by ``control_max_hz``) and
 ticks only at ``[control] rate_hz``. CPU-time figures (the worker's per frame,
 the event loop's share) and the load average say how busy the machine was.
@@ -65,8 +66,10 @@ async def measure(settings, config_path: str | None, duration_s: float, modes: l
     with tempfile.TemporaryDirectory() as scratch:
         scenario = Path(scratch) / "hover.toml"
         scenario.write_text(HOVER)
-        async with SimulatorProcess(config_path, scenario=str(scenario), nice=SIM_NICE) as sim:
-            results = {mode: await _measure_mode(settings, sim, mode == "on_fix", duration_s) for mode in modes}
+        results = {}
+        for mode in modes:  # a fresh simulator each, so both start from the same hover
+            async with SimulatorProcess(config_path, scenario=str(scenario), nice=SIM_NICE) as sim:
+                results[mode] = await _measure_mode(settings, sim, mode == "on_fix", duration_s)
     return {
         "what": "frame arrival at the driver -> first PCMD computed with its fix (the keep-alive sends it within 1/keepalive_hz)",
         "pipeline": f"{settings.vision.pipeline}/{settings.vision.profile}",
