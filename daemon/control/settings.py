@@ -92,10 +92,11 @@ class LandingSettings(BaseModel):
     heave_rate_max: float = Field(ge=0, description="m/s; FINAL commits when the deck's heave rate is below this (or rising toward a crest)")
     final_wait_max_s: float = Field(gt=0, description="s FINAL waits for a calm deck before committing anyway if all else is fine")
     final_descent_speed: float = Field(gt=0, description="m/s of the committed descent flown on the PID")
-    final_descent_timeout_s: float = Field(gt=0, description="s; the committed descent sends land after this at the latest")
+    final_descent_timeout_s: float = Field(gt=0, description="s; the committed descent lands after this at the latest if down at touchdown_height, else it goes back up to commit again")
     final_max_std: float = Field(gt=0, description="m; FINAL commits only while the estimate's horizontal std is below this")
     touchdown_height: float = Field(gt=0, description="m; the committed descent sends land below this height...")
     touchdown_radius: float = Field(gt=0, description="m; ...once centred within this and still (else it holds there until the timeout)")
+    touchdown_contact_height: float = Field(gt=0, description="m; at or below this the deck is against the drone: land at once")
     recentre_radius: float = Field(gt=0, description="m; off-centre beyond this during the committed descent, still above touchdown_height → back to final_height to commit again")
     landed_confirm_s: float = Field(gt=0, description="s after the land command before LANDED is declared without navdata saying so")
     max_horizontal_std: float = Field(gt=0, description="m; estimate std beyond this at the pad → GO_AROUND (a lost pad is ridden out on the prediction until then)")
@@ -112,6 +113,10 @@ class LandingSettings(BaseModel):
         gt=0, lt=1, description="FALLBACK and ABORT land only this surely over the deck (by the estimate); else they follow the pad estimate back over it first"
     )
     battery_min_percent: float = Field(ge=0, le=100, description="below this during approach → ABORT (land now, here)")
+    view_margin_deg: float = Field(ge=0, lt=20, description="the pad's disc is kept this far inside the camera's view when tilting (daemon/control/view.py)")
+    view_tilt_time_s: float = Field(gt=0, description="s, time constant of the steady tilt (the wind's) the nose is turned across")
+    view_yaw_min_tilt_deg: float = Field(ge=0, description="a steady tilt below this leaves the nose where it is")
+    view_yaw_rate_deg_s: float = Field(gt=0, description="the nose turns across the steady tilt at most this fast")
 
 
 class SafetySettings(BaseModel):
