@@ -42,7 +42,7 @@ async def test_handshake_configures_the_drone(driver_settings):
             "general:navdata_demo": "TRUE",
             "video:video_channel": "1",
             "control:altitude_max": "10000",  # the factory 3000 mm would cap the planner's climbs
-            "control:euler_angle_max": "0.209440",
+            "control:euler_angle_max": f"{driver_settings.drone_config.euler_angle_max:.6f}",  # config.toml's tilt (25° outdoors)
             "control:control_vz_max": "700.000000",
             "control:control_yaw": "1.745329",
         }
