@@ -33,7 +33,9 @@ async def test_take_off_then_land_on_pad(browser, product, settings):
         before = await _state(product)
         assert not before["flying"]
         await _take_off(page, product)
-        await _wait_for(product, "vision to lock on the pad (a fused estimate)", lambda s: s["fused"] is not None and s["vision_worker"]["alive"], 60)
+        # As an operator would: "Land on pad" once the page shows the pad locked and the estimate rides on vision.
+        await _wait_for(product, "vision to lock on the pad", lambda s: s["fused"] is not None and s["fused"]["source"].endswith("vision"), 60)
+        await _until(page, "document.querySelector('#pad-lock').textContent.startsWith('LOCK')", 30, "the PAD chip's lock")
         await page.screenshot(path=str(ARTIFACTS / "07-hovering.png"))
         await _confirm(page, "#btn-landing")
         await _until(page, "document.querySelector('#message').textContent.includes('accepted')", 10, "the landing accepted")
