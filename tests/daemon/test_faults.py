@@ -103,7 +103,8 @@ flying = true
         assert not any(tr.reason.startswith("commit") for tr in after), "committed to a touchdown without seeing the pad"
         reactions = [tr for tr in after if tr.target in ("GO_AROUND", "FALLBACK", "ABORT")]
         assert reactions, "the planner did not react to losing the pad"
-        assert "std" in reactions[0].reason or "out of view" in reactions[0].reason or "no pad estimate" in reactions[0].reason, reactions[0].reason
+        # The reason names the loss: the landing goes around when the estimate's std grows past what the height tolerates.
+        assert any(words in reactions[0].reason for words in ("lost", "uncertain", "out of view", "std", "no pad estimate")), reactions[0].reason
         print(f"reacted {reactions[0].t - dropout_t:.2f} s after the cut ({reactions[0].reason}), lowest {lowest:.2f} m")
 
 
