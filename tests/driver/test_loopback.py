@@ -33,6 +33,7 @@ def driver_settings():
 
 
 async def test_handshake_configures_the_drone(driver_settings):
+    limits = driver_settings.drone_config  # as configured (config.toml), not the SDK's defaults
     async with FakeDrone() as peer, Drone(driver_settings, host="127.0.0.1", ports=peer.ports) as drone:
         assert not peer.state.bootstrap and not peer.state.command_ack
         assert peer.state.configs == {
@@ -41,10 +42,10 @@ async def test_handshake_configures_the_drone(driver_settings):
             "custom:application_id": driver_settings.application_id,
             "general:navdata_demo": "TRUE",
             "video:video_channel": "1",
-            "control:altitude_max": "10000",  # the factory 3000 mm would cap the planner's climbs
-            "control:euler_angle_max": "0.209440",
-            "control:control_vz_max": "700.000000",
-            "control:control_yaw": "1.745329",
+            "control:altitude_max": str(limits.altitude_max_mm),  # the factory 3000 mm would cap the planner's climbs
+            "control:euler_angle_max": f"{math.radians(limits.euler_angle_max_deg):.6f}",  # radians on the wire
+            "control:control_vz_max": f"{limits.control_vz_max_mm_s:.6f}",
+            "control:control_yaw": f"{math.radians(limits.control_yaw_deg_s):.6f}",
         }
         commands = [c for _, c in peer.commands()]
         configs = [i for i, c in enumerate(commands) if isinstance(c, at.Config)]
