@@ -506,18 +506,7 @@ class PadEkf:
     def _process_vision(self, fix: VisionFix) -> bool:
         assert self._x is not None
         self._predict_to(fix.t, 0.0)
-        r = self._vision_covariance(fix)
-        rows = 4 if fix.yaw is not None else 3
-        h = np.zeros((rows, N_STATE))
-        h[0, PX] = h[1, PY] = 1.0
-        h[2, ZD], h[2, H] = 1.0, -1.0
-        hx = np.array([self._x[PX], self._x[PY], self._x[ZD] - self._x[H]])
-        z = np.asarray(fix.position, dtype=float).reshape(3)
-        if fix.yaw is not None:
-            h[3, PSI] = 1.0
-            hx = np.append(hx, self._x[PSI])
-            z = np.append(z, fix.yaw)
-        ok = self._update(z, hx, h, r[:rows, :rows], self._s.vision_gate, angle_rows=(3,) if rows == 4 else ())
+        ok = self._vision_update(fix) or (fix.yaw is not None and self._vision_update(_half_turned(fix)))
         if ok:
             self._counts["vision_applied"] += 1
             self._rejected.clear()
@@ -532,12 +521,40 @@ class PadEkf:
             return True
         return False
 
+    def _vision_update(self, fix: VisionFix) -> bool:
+        """Fuse the fix's position (and yaw, when it has one) through the gate."""
+        assert self._x is not None
+        r = self._vision_covariance(fix)
+        rows = 4 if fix.yaw is not None else 3
+        h = np.zeros((rows, N_STATE))
+        h[0, PX] = h[1, PY] = 1.0
+        h[2, ZD], h[2, H] = 1.0, -1.0
+        hx = np.array([self._x[PX], self._x[PY], self._x[ZD] - self._x[H]])
+        z = np.asarray(fix.position, dtype=float).reshape(3)
+        if fix.yaw is not None:
+            h[3, PSI] = 1.0
+            hx = np.append(hx, self._x[PSI])
+            z = np.append(z, fix.yaw)
+        return self._update(z, hx, h, r[:rows, :rows], self._s.vision_gate, angle_rows=(3,) if rows == 4 else ())
+
     def _consistent_rejects(self) -> bool:
         """Rejections persisted ``reinit_after_s`` without an accepted fix, and the latest ones agree with each other."""
         s = self._s
         if len(self._rejected) < s.reinit_after_rejects or self._rejected[-1].t - self._rejected[0].t < s.reinit_after_s:
             return False
         return _cluster(self._rejected[-s.init_fixes :], s.init_fixes, s.reinit_spread)
+
+
+def _half_turned(fix: VisionFix) -> VisionFix:
+    """The same fix with its yaw half a turn round: the H on the pad is symmetric, and where vision cannot see the
+    arrow it may pick the wrong half turn. Seen in a frame turned by π the body is at (−x, −y, z), so the signs of
+    the covariance between x or y and z or yaw change. The filter, which integrates the IMU's yaw, judges the half
+    turn better; and a frame turned by π, used consistently, flies the drone exactly the same (the pad's centre is
+    the same point), so flipping in flight — not staying flipped — is what must not happen."""
+    assert fix.yaw is not None
+    flip = np.diag([-1.0, -1.0, 1.0, 1.0])
+    position = np.asarray(fix.position, dtype=float) * np.array([-1.0, -1.0, 1.0])
+    return VisionFix(fix.t, position, wrap_angle(fix.yaw + math.pi), flip @ np.asarray(fix.covariance, dtype=float) @ flip)
 
 
 def _w2_std(period_s: float, period_std_s: float) -> float:

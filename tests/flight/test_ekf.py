@@ -155,3 +155,24 @@ def test_learns_the_heave_period_from_a_prior_two_seconds_off():
         if i % VISION_EVERY == 0:
             ekf.on_vision(vision_from(truth, rng))
     assert ekf.estimate(t).deck_heave_period_s == pytest.approx(6.0, abs=0.4)
+
+
+def test_fixes_half_a_turn_off_are_used_half_turned_never_flipping_the_filter():
+    """Where the arrow is out of view vision may pick the wrong half turn of the symmetric H; the filter, which
+    integrates the IMU's yaw, uses such fixes turned back and never flips in flight (two seconds of them, well beyond
+    reinit_after_s, restarted it on the flipped frame before)."""
+    ekf = PadEkf(EKF)
+    rng = np.random.default_rng(12)
+    for i in range(int(8.0 / NAV_DT)):
+        t = i * NAV_DT
+        truth = circle_flight(t)
+        ekf.on_navdata(navdata_from(truth, rng))
+        if i % VISION_EVERY == 0:
+            fix = vision_from(truth, rng)
+            if t > 5.0:  # the wrong half turn: the body seen at (−x, −y) with the yaw half a turn round
+                fix = VisionFix(fix.t, fix.position * np.array([-1.0, -1.0, 1.0]), math.remainder(fix.yaw + math.pi, 2 * math.pi), fix.covariance)
+            ekf.on_vision(fix)
+    est = ekf.estimate(t)
+    assert ekf.stats.reinitialised == 0 and est.source is EstimateSource.VISION
+    assert np.linalg.norm(est.position[:2] - truth.position[:2]) < 0.05
+    assert abs(math.remainder(est.yaw - truth.yaw, 2 * math.pi)) < 0.05
