@@ -105,6 +105,9 @@ class EkfSettings(BaseModel):
     ultrasound_deck_probability: float = Field(
         gt=0, lt=1, description="the ultrasound is fused as a height over the deck only when the drone is over the deck with at least this probability"
     )
+    surface_evidence_odds: float = Field(
+        ge=1, description="how much likelier an ultrasound reading that matches the deck (or one that does not) makes the deck (or the water) below"
+    )
 
 
 @dataclass(slots=True)
@@ -149,6 +152,7 @@ class PadEkf:
         self._altitude: tuple[float, float] | None = None  # (t, body height over the deck by ultrasound)
         self._latest_nav: InertialSample | None = None
         self._nav_rejects = 0  # consecutive gated-out navdata velocity/altitude updates
+        self._surface_odds = (-math.inf, 1.0)  # (t, the ultrasound's odds deck : water at the latest navdata)
         lo, hi = settings.heave_period_range_s
         self._w2_range = ((2.0 * math.pi / hi) ** 2, (2.0 * math.pi / lo) ** 2)
 
@@ -269,7 +273,7 @@ class PadEkf:
             ship_velocity=np.array([x[SX], x[SY]]),
             ship_velocity_covariance=p[SX : SY + 1, SX : SY + 1].copy(),
             ship_turn_rate=float(x[TURN]),
-            over_deck=self._over_deck(x, p),
+            over_deck=self._over_deck(x, p, t),
             extras={"bias_x": float(x[BX]), "bias_y": float(x[BY])},
         )
 
@@ -392,6 +396,7 @@ class PadEkf:
         self._imu_yaw = sample.yaw
         self._predict_to(sample.t, delta_yaw)
         s = self._s
+        self._surface_odds = (sample.t, self._ultrasound_odds(sample))
         hx, h, r = self._flow_model(self._x, self._p)
         ok = self._update(np.asarray(sample.velocity, dtype=float), hx, h, r, s.navdata_gate)
         self._counts["navdata_applied" if ok else "navdata_rejected"] += 1
@@ -411,11 +416,37 @@ class PadEkf:
             self._reanchor(sample, over_deck)
         self._floor_on_deck()
 
-    def _over_deck(self, x: np.ndarray, p: np.ndarray) -> float:
-        """P(the drone is over the deck) from the position estimate; 1 without a deck (a pad on the ground)."""
+    def _over_deck(self, x: np.ndarray, p: np.ndarray, t: float | None = None) -> float:
+        """P(the drone is over the deck): from the position estimate and the deck's rectangle, weighed by what the
+        ultrasound said at the latest navdata (unless that is older than ``t`` by a navdata period or more); 1
+        without a deck (a pad on the ground)."""
         if self._deck is None:
             return 1.0
-        return self._deck.over_probability(float(x[PX]), float(x[PY]), p[PX : PY + 1, PX : PY + 1])
+        prior = self._deck.over_probability(float(x[PX]), float(x[PY]), p[PX : PY + 1, PX : PY + 1])
+        said_at, odds = self._surface_odds
+        if t is not None and t - said_at > 1.0 / self._s.navdata_update_hz + 1e-9:
+            return prior
+        return prior * odds / (prior * odds + 1.0 - prior)
+
+    def _ultrasound_odds(self, sample: InertialSample) -> float:
+        """How much likelier the ultrasound's reading is over the deck than over the water (1: it cannot tell).
+
+        Over the deck it reads the height over the deck the filter expects (within the plausibility check's
+        tolerance, widened by a tenth of the distance from the pad for a rolling deck); over the water it reads
+        the freeboard more, or nothing at all (deaf) where the deck would still be in range. That keeps a long
+        dead reckoning over the deck, whose position std has grown to metres, from taking the flow for the
+        water's and its unknown ship velocity for its own."""
+        s = self._s
+        assert self._x is not None
+        expected = float(self._x[ZD] - self._x[H])
+        if expected > s.altitude_max - s.altitude_check:
+            return 1.0  # the deck itself would be out of the ultrasound's range
+        if sample.altitude is None:
+            return 1.0 / s.surface_evidence_odds
+        tolerance = s.altitude_check + 0.1 * (expected + math.hypot(self._x[PX], self._x[PY]))
+        if abs(sample.altitude - expected) <= tolerance:
+            return s.surface_evidence_odds
+        return 1.0 / s.surface_evidence_odds if sample.altitude > expected else 1.0
 
     def _water_velocity(self, x: np.ndarray) -> tuple[float, float]:
         """Velocity through the water of the point of the (extended) pad frame the drone is at: what the

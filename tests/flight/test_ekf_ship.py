@@ -18,9 +18,10 @@ NAV_DT = 1 / 50
 VISION_DT = 1 / 15
 
 
-def _fly(ekf: PadEkf, deck, path, duration: float, ship=(1.2, -0.6), turn: float = 0.0, vision=lambda t: True, seed: int = 0):
+def _fly(ekf: PadEkf, deck, path, duration: float, ship=(1.2, -0.6), turn: float = 0.0, vision=lambda t: True, seed: int = 0, ultrasound: bool = True):
     """Feed navdata and vision for ``path(t) -> pad-frame position`` (the drone flying with the ship); return
-    (t, truth position, estimate) after every navdata sample."""
+    (t, truth position, estimate) after every navdata sample. The ultrasound reads the height over the deck
+    there, and nothing over the water (or anywhere, ``ultrasound`` False)."""
     rng = np.random.default_rng(seed)
     out = []
     yaw_l = 0.3  # the drone's heading in the pad frame, held
@@ -34,7 +35,7 @@ def _fly(ekf: PadEkf, deck, path, duration: float, ship=(1.2, -0.6), turn: float
         c, s = math.cos(yaw_l), math.sin(yaw_l)
         body = np.array([c * flow[0] + s * flow[1], -s * flow[0] + c * flow[1], dp[2]]) + rng.normal(0, 0.03, 3)
         imu_yaw = math.remainder(yaw_l + turn * t + 1.0 + rng.normal(0, 0.002), 2 * math.pi)
-        altitude = None if over_water else float(p[2] + rng.normal(0, 0.01))
+        altitude = None if over_water or not ultrasound else float(p[2] + rng.normal(0, 0.01))
         ekf.on_navdata(InertialSample(t, 0.0, 0.0, imu_yaw, body, altitude=altitude))
         if t >= next_fix and vision(t):
             next_fix = t + VISION_DT
@@ -99,3 +100,17 @@ def test_a_turning_ships_rate_of_turn_is_learnt_and_keeps_the_yaw_when_the_pad_i
     assert abs(learnt.ship_turn_rate - turn) < math.radians(0.5)
     _, _, blind = track[-1]  # 5 s without vision: 15° of turn, followed
     assert abs(math.remainder(blind.yaw - 0.3, 2 * math.pi)) < math.radians(3.0)
+
+
+def test_a_minute_of_dead_reckoning_over_the_deck_stays_over_the_deck(settings):
+    """Searching a minute for a lost pad over the deck, the position std grows to metres (the flow's bias wanders):
+    the deck's edge is then within a σ, but the ultrasound still reads the deck at the expected height, so the flow
+    is not taken for the water's with the ship's unknown velocity in it — which made the std run away."""
+    def hover(t: float) -> np.ndarray:
+        return np.array([1.0, 2.0, 3.0])
+
+    _, truth, est = _fly(PadEkf(settings.ekf, settings.deck), settings.deck, hover, 70.0, vision=lambda t: t < 8.0)[-1]
+    assert est.over_deck > 0.95
+    assert est.horizontal_std < 8.0 and np.linalg.norm(est.position[:2] - truth[:2]) < 2.0
+    _, _, deaf = _fly(PadEkf(settings.ekf, settings.deck), settings.deck, hover, 70.0, vision=lambda t: t < 8.0, ultrasound=False)[-1]
+    assert deaf.horizontal_std > 3.0 * est.horizontal_std  # without the ultrasound's word the deck's edge runs away with it
