@@ -65,11 +65,11 @@ def test_a_run_that_never_lands_ends_as_a_failure_with_its_last_transitions(caps
 
 
 def test_outside_cells_are_listed_with_their_reason_and_not_run_unless_asked(capsys):
-    assert main(["eval", "envelope", "--cells", "thesis-strong-*,thesis-rough-storm", "--runs-per-cell", "1", "--json", "--max-time", "0.5"]) == 0
+    assert main(["eval", "envelope", "--cells", "hidden-strong-*,thesis-rough-storm", "--runs-per-cell", "1", "--json", "--max-time", "0.5"]) == 0
     result = json.loads(capsys.readouterr().out)
     names = {c["name"]: c for c in result["cells"]}
     storm = names["thesis-rough-storm"]  # named exactly: run (here for half a simulated second), reported apart
-    strong = names["thesis-strong-wind"]  # matched by a pattern only: listed, not run
+    strong = names["hidden-strong-underway"]  # matched by a pattern only: listed, not run
     assert storm["outside_envelope"] and storm["runs"] == 1 and "top airspeed" in storm["outside_reasons"][0]
     assert strong["outside_envelope"] and strong["runs"] == 0 and strong["outside_reasons"]
     assert result["summary"]["runs"] == 0 and result["outside_summary"]["runs"] == 1
