@@ -70,7 +70,8 @@ class SimulatorProcess:
         )
         self._drains.append(asyncio.create_task(self._drain_stderr()))
         try:
-            line = await asyncio.wait_for(self._process.stdout.readline(), self._start_timeout_s)
+            async with asyncio.timeout(self._start_timeout_s):
+                line = await self._process.stdout.readline()
         except TimeoutError:
             await self.close()
             raise SimulatorError(f"simulator did not report ready within {self._start_timeout_s:g} s") from None
@@ -105,7 +106,8 @@ class SimulatorProcess:
         if process is not None and process.returncode is None:
             process.send_signal(signal.SIGINT)
             try:
-                await asyncio.wait_for(process.wait(), 5.0)
+                async with asyncio.timeout(5.0):
+                    await process.wait()
             except TimeoutError:
                 process.kill()
                 await process.wait()

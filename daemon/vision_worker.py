@@ -243,7 +243,8 @@ class VisionWorker:
 
     async def wait_ready(self) -> None:
         try:
-            await asyncio.wait_for(self._ready.wait(), self._settings.start_timeout_s)
+            async with asyncio.timeout(self._settings.start_timeout_s):
+                await self._ready.wait()
         except TimeoutError:
             raise RuntimeError(f"vision worker did not start within {self._settings.start_timeout_s:g} s: {self.last_error or 'no message'}") from None
 

@@ -59,7 +59,8 @@ async def _serve_socket(ws: WebSocket, ctx: ConsoleContext, pusher: Callable[[],
             if stalled:
                 log.info("console: dropped a stalled WebSocket client")
             with contextlib.suppress(Exception):
-                await asyncio.wait_for(ws.close(code=TRY_AGAIN_LATER, reason="client too slow") if stalled else ws.close(), 0.5)
+                async with asyncio.timeout(0.5):
+                    await (ws.close(code=TRY_AGAIN_LATER, reason="client too slow") if stalled else ws.close())
     except TooManyViewers as error:
         # Accept first so the client sees "try again later" (1013), not a bare 403 handshake refusal.
         with contextlib.suppress(Exception):
@@ -73,7 +74,8 @@ async def _push(ws: WebSocket, values: AsyncIterator[str], timeout_s: float) -> 
     async with contextlib.aclosing(values):
         try:
             async for text in values:
-                await asyncio.wait_for(ws.send_text(text), timeout_s)
+                async with asyncio.timeout(timeout_s):
+                    await ws.send_text(text)
         except StreamClosed:
             return
 
@@ -121,7 +123,8 @@ async def external(ws: WebSocket) -> None:
             reply = ErrorBody(error="internal error", detail=f"{type(error).__name__}: {error}")
         else:
             return
-        await asyncio.wait_for(ws.send_text(reply.model_dump_json()), ctx.settings.send_timeout_s)
+        async with asyncio.timeout(ctx.settings.send_timeout_s):
+            await ws.send_text(reply.model_dump_json())
 
     async def views() -> AsyncIterator[str]:
         async with contextlib.aclosing(paced(ctx.telemetry, ctx.settings.telemetry_hz)) as snapshots:
@@ -157,7 +160,8 @@ class MjpegResponse(Response):
             async with contextlib.aclosing(paced(self.ctx.video, settings.mjpeg_fps)) as frames:
                 async for jpeg in frames:
                     head = f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n".encode()
-                    await asyncio.wait_for(send({"type": "http.response.body", "body": head + jpeg + b"\r\n", "more_body": True}), settings.send_timeout_s)
+                    async with asyncio.timeout(settings.send_timeout_s):
+                        await send({"type": "http.response.body", "body": head + jpeg + b"\r\n", "more_body": True})
 
         async def disconnected() -> None:
             while (await receive())["type"] != "http.disconnect":
@@ -173,7 +177,8 @@ class MjpegResponse(Response):
                 with contextlib.suppress(asyncio.CancelledError, Exception):
                     await task
         with contextlib.suppress(Exception):
-            await asyncio.wait_for(send({"type": "http.response.body", "body": b"", "more_body": False}), 0.2)
+            async with asyncio.timeout(0.2):
+                await send({"type": "http.response.body", "body": b"", "more_body": False})
 
 
 @router.get(

@@ -40,7 +40,8 @@ async def _telemetry_rate(port: int, seconds: float) -> float:
         count, last = 0, first
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            last = json.loads(await asyncio.wait_for(ws.recv(), 2))["t"]
+            async with asyncio.timeout(2):
+                last = json.loads(await ws.recv())["t"]
             count += 1
         return count / max(last - first, 1e-6)
 

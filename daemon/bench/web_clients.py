@@ -46,7 +46,8 @@ async def count_mjpeg_frames(port: int, seconds: float) -> int:
     frames, tail, end = 0, b"", time.monotonic() + seconds
     try:
         while time.monotonic() < end:
-            chunk = await asyncio.wait_for(reader.read(65536), 3)
+            async with asyncio.timeout(3):
+                chunk = await reader.read(65536)
             if not chunk:
                 break
             frames += (tail + chunk).count(b"--helideck-frame")

@@ -147,8 +147,11 @@ class ControlLoop:
 
     async def _wait(self, next_t: float, earliest_t: float) -> None:
         """Until the next scheduled tick or a wake-up, but never before ``earliest_t``."""
+        # asyncio.timeout, not wait_for: 3.11's wait_for swallows a cancel that arrives as the wake-up does,
+        # and this loop then never ends (the daemon's close hung on it).
         with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(self._wake.wait(), max(next_t - self._now(), 0.0))
+            async with asyncio.timeout(max(next_t - self._now(), 0.0)):
+                await self._wake.wait()
         early = earliest_t - self._now()
         if early > 0.0:
             await asyncio.sleep(early)

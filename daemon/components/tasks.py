@@ -15,6 +15,7 @@ from collections.abc import Awaitable, Callable
 log = logging.getLogger(__name__)
 
 RESTART_PAUSE_S = 0.1  # long enough not to spin on a persistent fault, short against the 0.5 s navdata-silence rule
+CLOSE_GRACE_S = 5.0  # a cancelled coroutine ends in milliseconds; one that ignores the cancel must not hang the exit
 
 CoroutineMaker = Callable[[], Awaitable[None]]
 
@@ -51,8 +52,12 @@ class TaskSupervisor:
                 await asyncio.sleep(RESTART_PAUSE_S)
 
     async def close(self) -> None:
+        """Cancel every task and wait for them, at most ``CLOSE_GRACE_S``: the drone must still be closed after."""
         tasks = list(self._tasks.values())
         for task in tasks:
             task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
+        if tasks:
+            _, stuck = await asyncio.wait(tasks, timeout=CLOSE_GRACE_S)
+            if stuck:
+                log.error("daemon coroutines still running %g s after their cancel: %s", CLOSE_GRACE_S, ", ".join(sorted(t.get_name() for t in stuck)))
         self._tasks.clear()

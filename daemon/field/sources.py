@@ -121,7 +121,8 @@ async def drone_pictures(host: str, config: str | None, limit_s: float, every: i
         deadline = math.inf  # the interval starts with the first picture, however long the stream takes to open
         while (remaining := deadline - loop.time()) > 0:
             try:
-                frame = await asyncio.wait_for(anext(frames), first_frame_timeout_s if count == 0 else remaining)
+                async with asyncio.timeout(first_frame_timeout_s if count == 0 else remaining):
+                    frame = await anext(frames)
             except TimeoutError:
                 if count == 0:
                     raise CommandError(f"--drone {host}: no video picture within {first_frame_timeout_s:.0f} s; is the "

@@ -52,8 +52,9 @@ async def read_config(
     loop = asyncio.get_running_loop()
     deadline = loop.time() + timeout_s
     try:
-        reader, writer = await asyncio.wait_for(asyncio.open_connection(host, port), timeout_s)
-    except (OSError, asyncio.TimeoutError) as error:
+        async with asyncio.timeout(timeout_s):
+            reader, writer = await asyncio.open_connection(host, port)
+    except (OSError, TimeoutError) as error:
         raise ConfigReadError(f"cannot connect to the control port {host}:{port}: {error or 'timed out'}") from None
     data = bytearray()
     try:
@@ -67,8 +68,9 @@ async def read_config(
                 raise ConfigReadError(f"no configuration from {host}:{port} within {timeout_s} s")
             wait = min(deadline, next_request if not data else now + quiet_s) - now
             try:
-                chunk = await asyncio.wait_for(reader.read(65536), max(wait, 0.001))
-            except asyncio.TimeoutError:
+                async with asyncio.timeout(max(wait, 0.001)):
+                    chunk = await reader.read(65536)
+            except TimeoutError:
                 if data:
                     break  # quiet after data: the dump is complete
                 if loop.time() >= next_request:
@@ -87,8 +89,9 @@ async def read_config(
                 raise ConfigReadError(f"configuration from {host}:{port} exceeds {MAX_CONFIG_BYTES} bytes")
     finally:
         writer.close()
-        with contextlib.suppress(OSError, asyncio.TimeoutError):
-            await asyncio.wait_for(writer.wait_closed(), 1.0)
+        with contextlib.suppress(OSError, TimeoutError):
+            async with asyncio.timeout(1.0):
+                await writer.wait_closed()
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:

@@ -537,8 +537,9 @@ class Drone:
                 if remaining <= 0:
                     raise LinkError(f"timed out after {timeout_s} s waiting for {what} from {self.host}")
                 try:
-                    return await asyncio.wait_for(asyncio.shield(waiter.future), min(remaining, self.settings.handshake_retry_s))
-                except asyncio.TimeoutError:
+                    async with asyncio.timeout(min(remaining, self.settings.handshake_retry_s)):
+                        return await asyncio.shield(waiter.future)
+                except TimeoutError:
                     continue
         finally:
             with contextlib.suppress(ValueError):
@@ -604,8 +605,9 @@ class Drone:
                 pass
             finally:
                 writer.close()
-                with contextlib.suppress(OSError, asyncio.TimeoutError):
-                    await asyncio.wait_for(writer.wait_closed(), 1.0)
+                with contextlib.suppress(OSError, TimeoutError):
+                    async with asyncio.timeout(1.0):
+                        await writer.wait_closed()
             await asyncio.sleep(_RECONNECT_S)
 
     def _on_video_chunk(self, size: int) -> None:
