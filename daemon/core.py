@@ -33,6 +33,7 @@ from daemon.interface import CommandRejected, Mode, SetPointOutOfRange
 from daemon.settings import Settings
 from drivers.ardrone2.navdata import CtrlState, DroneState, Navdata
 from estimation.baseline import BaselineEstimator
+from estimation.compare_text import compared
 from estimation.dead_reckoning import DeadReckoning
 from estimation.ekf import PadEkf
 from estimation.frames import rot_z, wrap_angle
@@ -207,7 +208,8 @@ class FlightCore:
         if self.mode is Mode.EMERGENCY:
             self._set_mode(t, Mode.MANUAL, "take-off after emergency")
         if self._battery is not None and self._battery < self.settings.safety.battery_land_percent:
-            raise CommandRejected(f"battery {self._battery:.0f} % is below {self.settings.safety.battery_land_percent:.0f} %: no take-off")
+            battery, limit = compared(self._battery, self.settings.safety.battery_land_percent, 0)
+            raise CommandRejected(f"battery {battery} % is below {limit} %: no take-off")
         if self.mode is Mode.AUTOLAND:
             self._set_mode(t, Mode.MANUAL, "take-off ends the landing")  # a finished planner would land again
         self._land_sent = False
@@ -351,7 +353,8 @@ class FlightCore:
         elif nav_age is not None and nav_age >= s.navdata_hover_s:
             rule, override = "hover: navdata lost", f"hover: navdata lost {nav_age:.1f} s"
         elif self._battery is not None and self._battery < s.battery_land_percent and self.flying:
-            rule, override = "land: battery low", f"land: battery {self._battery:.0f} % below {s.battery_land_percent:.0f} %"
+            battery, limit = compared(self._battery, s.battery_land_percent, 0)
+            rule, override = "land: battery low", f"land: battery {battery} % below {limit} %"
         if rule != self._safety:
             self._log(t, "safety", self._safety or "OK", rule or "OK", override or "condition cleared")
             self._safety = rule

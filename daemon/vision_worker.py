@@ -34,10 +34,13 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from daemon.components.rates import rate_over_window
+
 # seq u64 (odd while the parent writes), width, height, channels u32, frame number u64,
 # capture time, roll, pitch (f64).
 _HEADER = struct.Struct("<QIIIQddd")
 _HEADER_SIZE = 64
+_DONE_TIMES_KEPT = 1000  # result times kept for fps(): 30 s of results at 30 fps
 
 
 class VisionWorkerSettings(BaseModel):
@@ -219,7 +222,7 @@ class VisionWorker:
         self.frames_submitted = 0
         self.frames_skipped = 0
         self.last_latency_s: float | None = None
-        self._done_times: deque[float] = deque(maxlen=60)
+        self._done_times: deque[float] = deque(maxlen=_DONE_TIMES_KEPT)
         self.last_error: str | None = None
         self._inbox = bytearray()  # partial result bytes from the worker
 
@@ -427,11 +430,8 @@ class VisionWorker:
         return self._process is not None and self._process.is_alive() and self._ready.is_set()
 
     def fps(self, now: float, window_s: float = 3.0) -> float:
-        recent = [t for t in self._done_times if now - t <= window_s]
-        if len(recent) < 2:
-            return 0.0
-        span = max(recent[-1] - recent[0], 1e-6)
-        return (len(recent) - 1) / span if now - recent[-1] < window_s else 0.0
+        """Results per second over the ``window_s`` ending at ``now``."""
+        return rate_over_window(self._done_times, now, window_s)
 
     def kill(self) -> None:
         """SIGKILL the worker (fault injection); the supervisor restarts it."""

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from estimation.compare_text import compared
 from estimation.deck import DeckGeometry
 from estimation.frames import wrap_angle
 from estimation.fused import EstimateSource, FusedEstimate, InertialSample, VisionFix
@@ -186,7 +187,8 @@ class PadEkf:
         s = self._s
         stds = np.sqrt(np.clip(np.diag(np.asarray(fix.covariance))[:3], 0.0, None))
         if float(np.max(stds)) > s.max_fix_std:
-            return f"stated std {float(np.max(stds)):.2f} m above {s.max_fix_std} m"
+            stated, limit = compared(float(np.max(stds)), s.max_fix_std)
+            return f"stated std {stated} m above {limit} m"
         if self._altitude is not None and abs(self._altitude[0] - fix.t) < 0.2:
             if self._altitude[1] < s.vision_min_height:
                 return f"below the vision floor ({self._altitude[1]:.2f} m < {s.vision_min_height} m by ultrasound)"

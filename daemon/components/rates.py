@@ -3,28 +3,39 @@
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterable
 
 RATE_NAMES: tuple[str, ...] = ("navdata", "video", "vision", "control", "telemetry")
+
+
+def rate_over_window(times: Iterable[float], now: float, window_s: float) -> float:
+    """Events per second: those in the ``window_s`` ending at ``now``, over the window's length.
+
+    Never the inverse of one interval: two events a microsecond apart are
+    two events in the window, not a million per second. A stream that began
+    less than a window ago reads low until the window has filled.
+    """
+    return sum(1 for t in times if now - window_s < t <= now) / window_s
 
 
 class RateMeter:
     """Events per second over a sliding window (for the console's figures)."""
 
     def __init__(self, window_s: float = 2.0) -> None:
-        self._window = window_s
+        self.window_s = window_s
         self._times: deque[float] = deque()
 
     def tick(self, t: float) -> None:
         self._times.append(t)
-        while self._times and t - self._times[0] > self._window:
-            self._times.popleft()
+        self._trim(t)
 
     def rate(self, now: float) -> float:
-        while self._times and now - self._times[0] > self._window:
+        self._trim(now)
+        return rate_over_window(self._times, now, self.window_s)
+
+    def _trim(self, now: float) -> None:
+        while self._times and now - self._times[0] >= self.window_s:
             self._times.popleft()
-        if len(self._times) < 2:
-            return 0.0
-        return (len(self._times) - 1) / max(self._times[-1] - self._times[0], 1e-6)
 
 
 def rate_meters() -> dict[str, RateMeter]:

@@ -44,6 +44,7 @@ import numpy as np
 from daemon.control.guidance import Guidance, GuidanceKind, Transition
 from daemon.control.pid import Move, Setpoint
 from daemon.control.settings import LandingSettings
+from estimation.compare_text import compared
 from estimation.fused import EstimateSource, FusedEstimate
 from estimation.heave import amplitude, contact_in, heave_in
 
@@ -179,7 +180,8 @@ class AutonomousLanding:
         if self.committed:
             return self._after_commit(t, estimate, inputs)
         if self.phase not in TERMINAL and inputs.battery_percent is not None and inputs.battery_percent < s.battery_min_percent:
-            return self._land_here(t, estimate, f"battery {inputs.battery_percent:.0f} % below {s.battery_min_percent:.0f} %")
+            battery, shown_limit = compared(inputs.battery_percent, s.battery_min_percent, 0)
+            return self._land_here(t, estimate, f"battery {battery} % below {shown_limit} %")
         try:
             return self._dispatch(t, estimate, inputs)
         finally:
@@ -207,7 +209,8 @@ class AutonomousLanding:
         limit = self.max_std(float(estimate.position[2]))
         if estimate.horizontal_std > limit:
             age = "" if not math.isfinite(estimate.vision_age_s) else f", pad out of view {estimate.vision_age_s:.1f} s"
-            return f"estimate std {estimate.horizontal_std:.3f} m above {limit:.2f} m{age}"
+            std, shown_limit = compared(estimate.horizontal_std, limit)
+            return f"estimate std {std} m above {shown_limit} m{age}"
         if check_cone and not self.inside_cone(estimate.position):
             x, y, z = (float(v) for v in estimate.position)
             return f"outside the {s.cone_half_angle_deg:.0f}° cone above the pad at ({x:.2f}, {y:.2f}, {z:.2f}) m"
@@ -483,7 +486,8 @@ class AutonomousLanding:
             target = self._ramp(t, np.array([0.0, 0.0, self._fallback_z]), s.approach_speed)
             return self._setpoint(tuple(float(v) for v in target), tuple(float(v) for v in self._ramp_velocity))
         # The estimate has drifted too far to hold on: sweep a bounded spiral about where the pad should be.
-        self._note(t, "search", f"estimate std {std:.2f} m above {s.fallback_max_std} m: bounded search about the pad estimate")
+        shown_std, shown_limit = compared(std, s.fallback_max_std)
+        self._note(t, "search", f"estimate std {shown_std} m above {shown_limit} m: bounded search about the pad estimate")
         if self._spiral_started is None:
             self._spiral_started = t
         elapsed = t - self._spiral_started
