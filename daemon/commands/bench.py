@@ -15,6 +15,7 @@ BENCHMARKS: dict[str, str] = {
     "estop": "estop",
     "web": "web",
     "latency": "latency",
+    "study": "study",
 }
 
 

@@ -29,6 +29,7 @@ import numpy as np
 
 from daemon.core import Actions, FlightCore
 from daemon.errors import CommandError
+from daemon.eval.stage_clock import NO_CLOCK, StageClock
 from daemon.settings import Settings, load_settings
 from drivers.ardrone2.at import AtEncoder, batch, parse_at_datagram, pcmd_from_flu
 from drivers.ardrone2.navdata import NavdataError, parse_navdata
@@ -75,11 +76,13 @@ class _Video:
         self.latency_s = v.latency_ms / 1000.0
         self.in_flight: deque[tuple[float, bytes]] = deque()
 
-    def capture(self, sim: Simulation) -> None:
+    def capture(self, sim: Simulation, clock: StageClock = NO_CLOCK) -> None:
         request = sim.capture()
         image = sim.render(request)
+        clock.lap("render")
         for packet in self.encoder.encode(image, request.index, int(round(request.time_s * 1000))):
             self.in_flight.append((request.time_s + self.latency_s, packet))
+        clock.lap("encode")
 
     def receive(self, t: float):  # noqa: ANN201 - list of the driver's VideoFrame
         frames = []
@@ -115,14 +118,17 @@ def landing_scenario(scenario: Scenario, seed: int) -> Scenario:
     return scenario.model_copy(update={"wind": scenario.wind.model_copy(update={"towards_deg": towards})})
 
 
-def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "autonomous", estimator: str = "ekf", pipeline_name: str | None = None, max_time_s: float = 90.0, start_after_s: float = 1.0, vision_delay_s: float = 0.02) -> RunResult:
+def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "autonomous", estimator: str = "ekf", pipeline_name: str | None = None, max_time_s: float = 90.0, start_after_s: float = 1.0, vision_delay_s: float = 0.02, clock: StageClock = NO_CLOCK) -> RunResult:
     """One seeded landing of ``scenario`` as it stands, ending at touchdown or after ``max_time_s`` simulated
     seconds; ``vision_delay_s`` is the worker's processing time added after reception. The one run core of
-    ``eval landing`` and ``eval envelope``."""
+    ``eval landing`` and ``eval envelope``; ``clock`` (``helideck bench study``) hears where the time goes."""
     wall = time.perf_counter()
     towards = scenario.wind.towards_deg
     sim = Simulation(settings, scenario, seed=seed)
     camera = sim.camera
+    clock.lap("setup")
+    sim.scene  # noqa: B018 - the world's textures (shared by the runs of a process), billed apart from the loop
+    clock.lap("textures")
     pipeline = build_pipeline(pipeline_name or settings.vision.pipeline, settings.vision, settings.pad, camera)
     video = _Video(settings, sim)
     at = AtEncoder()
@@ -135,6 +141,7 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
     setup.append(at.ctrl(5, 0))
     for datagram in batch(setup):
         sim.apply(parse_at_datagram(datagram))
+    clock.lap("setup")
     period = 1.0 / settings.control.rate_hz
     next_control = 0.0
     started_at: float | None = None
@@ -148,21 +155,30 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
         while sim.time_s < max_time_s:
             due = sim.tick()
             t = sim.time_s
+            clock.lap("physics")
             if due.navdata and not sim.navdata_lost:
                 try:
-                    core.on_navdata(parse_navdata(sim.navdata_packet(), received_at=t), t)
+                    nav = parse_navdata(sim.navdata_packet(), received_at=t)
+                    clock.lap("navdata")
+                    core.on_navdata(nav, t)
                 except NavdataError:
                     pass
+                clock.lap("core")
             if due.frame and not sim.video_lost:
-                video.capture(sim)
+                video.capture(sim, clock)
             for frame in video.receive(t):
                 latest_frame = frame  # latest-frame-only, as the vision worker is fed
+            clock.lap("decode")
             if pending is not None and t >= pending[0] - 1e-9:
                 core.on_vision(pending[1], t)  # type: ignore[arg-type]
                 pending = None
+                clock.lap("core")
             if pending is None and latest_frame is not None:
                 capture_t = latest_frame.received_at - settings.ekf.video_latency_s
-                vision = pipeline.process(latest_frame.image, core.attitude_at(capture_t), latest_frame.received_at)
+                attitude = core.attitude_at(capture_t)
+                clock.lap("core")
+                vision = pipeline.process(latest_frame.image, attitude, latest_frame.received_at)
+                clock.lap("vision")
                 frames += 1
                 fixes += vision.estimate is not None
                 pending = (t + vision_delay_s, vision)
@@ -174,6 +190,7 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
                     started_at = t
                     start_offset = float(math.hypot(*sim.truth.body_position_l[:2]))
                 actions = core.tick(t)
+                clock.lap("core")
                 if actions.land and land_estimate_error is None:
                     fused = core.control_estimate(t)
                     truth = sim.truth
@@ -181,6 +198,7 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
                         land_estimate_error = float(math.hypot(fused.position[0] - truth.body_position_l[0], fused.position[1] - truth.body_position_l[1]))
                 for datagram in batch(_commands(at, actions, link)):
                     sim.apply(parse_at_datagram(datagram))
+                clock.lap("commands")
             if started_at is not None and due.navdata:
                 body = sim.truth.body_position_l
                 max_offset = max(max_offset, float(math.hypot(body[0], body[1])))
@@ -201,6 +219,7 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
                     transitions=[tr.as_dict() for tr in core.transitions if tr.kind in ("planner", "safety")],
                 )
                 break
+            clock.lap("scoring")
     finally:
         video.close()
     if result is None:
