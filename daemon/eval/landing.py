@@ -200,7 +200,7 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
                     sim.apply(parse_at_datagram(datagram))
                 clock.lap("commands")
             if started_at is not None and due.navdata:
-                body = sim.truth.body_position_l
+                body = sim.deck.to_pad(sim.state.position)  # truth's body_position_l, without building the rest of the truth
                 max_offset = max(max_offset, float(math.hypot(body[0], body[1])))
             if sim.state.attached_to is not None and started_at is not None:
                 truth = sim.truth

@@ -412,10 +412,14 @@ class Scene:
         background = _resample_deck(deck_tex, deck, x_bow, y_port, half, side)
         pad_tex = pad_texture(pad, pad_texel_size, half, background)
         pad_mip = MipTexture.build(pad_tex, pad_texel_size, (half - 0.5 * pad_texel_size, half - 0.5 * pad_texel_size), (0.0, -1.0), (-1.0, 0.0))
-        # 3×3 tiles of the periodic sea: the view then stays inside the texture (wrapping pixel by pixel is slow).
-        sea_tex = np.tile(_sea_texture(sea), (3, 3, 1))
-        sea_mip = MipTexture.build(sea_tex, sea.texel_size, (0.5 * sea.texel_size, 0.5 * sea.texel_size), min_side=64)
-        return Scene(pad, deck, sea, pad_mip, deck_mip, sea_mip, half)
+        return Scene(pad, deck, sea, pad_mip, deck_mip, _sea_mip(sea), half)
+
+    def with_sea(self, sea: SeaSpec) -> "Scene":
+        """The same deck and pad under another sea: only the sea's texture is built (the pad's takes most of a
+        second, and a study draws the sea per run); the sensor-noise bank is shared too."""
+        if sea == self.sea:
+            return self
+        return Scene(self.pad, self.deck, sea, self.pad_mip, self.deck_mip, _sea_mip(sea), self.pad_half_extent, self._noise_cache)
 
     def render(
         self,
@@ -580,6 +584,12 @@ def _covers(view: np.ndarray | None, centre: tuple[float, float], half: tuple[fl
     return bool(
         np.all(np.abs(view[:, 0] - centre[0]) < half[0] - margin) and np.all(np.abs(view[:, 1] - centre[1]) < half[1] - margin)
     )
+
+
+def _sea_mip(sea: SeaSpec) -> MipTexture:
+    # 3×3 tiles of the periodic sea: the view then stays inside the texture (wrapping pixel by pixel is slow).
+    sea_tex = np.tile(_sea_texture(sea), (3, 3, 1))
+    return MipTexture.build(sea_tex, sea.texel_size, (0.5 * sea.texel_size, 0.5 * sea.texel_size), min_side=64)
 
 
 def _resample_deck(deck_tex: np.ndarray, deck: DeckSpec, x_bow: float, y_port: float, half: float, side: int) -> np.ndarray:

@@ -110,9 +110,15 @@ class FrameRequest:
 
 
 @lru_cache(maxsize=4)
+def _deck_scene(pad_json: str, deck: DeckSpec, pad_texel: float) -> Scene:
+    """The pad and deck textures are shared by every simulation of the same deck (building them takes about a second)."""
+    return Scene.build(PadGeometry.model_validate_json(pad_json), deck, pad_texel_size=pad_texel)
+
+
+@lru_cache(maxsize=4)
 def _scene(pad_json: str, deck: DeckSpec, sea: SeaSpec, pad_texel: float) -> Scene:
-    """Textures are shared by every simulation of the same world (building them takes about a second)."""
-    return Scene.build(PadGeometry.model_validate_json(pad_json), deck, sea, pad_texel_size=pad_texel)
+    """The world of a run: its deck's shared textures under its own sea (a study draws the sea's contrast per run)."""
+    return _deck_scene(pad_json, deck, pad_texel).with_sea(sea)
 
 
 @dataclass
@@ -170,6 +176,7 @@ class Simulation:
         self.flight = FlightModel(self.sim.flight, DeckArea(deck_centre, sc.deck.length / 2, sc.deck.width / 2))
         self.deck_spec = DeckSpec(length=sc.deck.length, width=sc.deck.width, pad_offset=sc.deck.pad_offset, freeboard=sc.ship.freeboard)
         self.sea_spec = SeaSpec(drift_velocity=sc.sea.drift_velocity, wave_contrast=sc.sea.wave_contrast)
+        self._pad_json: str | None = None
         self._wind_rng = np.random.default_rng([self.seed, 0])
         self.sensors = Sensors(self.sim.sensors, np.random.default_rng([self.seed, 1]), self.sim.flight.rest_height)
         self._navdata_loss_rng = np.random.default_rng([self.seed, 3])
@@ -484,7 +491,9 @@ class Simulation:
 
     @property
     def scene(self) -> Scene:
-        return _scene(self.settings.pad.model_dump_json(), self.deck_spec, self.sea_spec, self.sim.camera.pad_texel_mm / 1000.0)
+        if self._pad_json is None:
+            self._pad_json = self.settings.pad.model_dump_json()  # the cache's key, once (the scene is asked for every frame)
+        return _scene(self._pad_json, self.deck_spec, self.sea_spec, self.sim.camera.pad_texel_mm / 1000.0)
 
     def capture(self) -> FrameRequest:
         """Snapshot the inputs of the frame taken now (numbered by the latest frame tick)."""

@@ -42,12 +42,22 @@ class PaveEncoder:
         self.context.open()
         self._pts = 0
         self.stream_position = 0
+        # One picture, refilled per frame: x264 copies its input before encode() returns (no look-ahead, one
+        # thread), so the same buffers serve every frame and a 30 fps stream allocates nothing per picture.
+        self._yuv = np.empty((height * 3 // 2, width), np.uint8)
+        self._picture = av.VideoFrame(width, height, "yuv420p")
+        self._planes = [np.frombuffer(plane, np.uint8).reshape(plane.height, plane.line_size)[:, : plane.width] for plane in self._picture.planes]
+        quarter = height // 4  # OpenCV's I420: the Y rows, then U and V each as height/4 rows of full width
+        self._chroma = [self._yuv[height + i * quarter : height + (i + 1) * quarter].reshape(height // 2, width // 2) for i in (0, 1)]
 
     def encode(self, image_bgr: np.ndarray, frame_number: int, timestamp_ms: int) -> list[bytes]:
         """Encode one frame; returns the PaVE frames it produced (one with these settings)."""
         if image_bgr.shape[:2] != (self.height, self.width):
             image_bgr = cv2.resize(image_bgr, (self.width, self.height), interpolation=cv2.INTER_AREA)
-        frame = av.VideoFrame.from_ndarray(cv2.cvtColor(image_bgr, cv2.COLOR_BGR2YUV_I420), format="yuv420p")
+        cv2.cvtColor(image_bgr, cv2.COLOR_BGR2YUV_I420, dst=self._yuv)
+        self._planes[0][:] = self._yuv[: self.height]
+        self._planes[1][:], self._planes[2][:] = self._chroma
+        frame = self._picture
         frame.pts = self._pts
         self._pts += 1
         out = []

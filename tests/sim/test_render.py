@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from drivers.simulator.render import CameraEffects, Lighting, MipTexture, Occluder, PlanePose, Scene, camera_pose, render_textured_plane
+from drivers.simulator.render import CameraEffects, Lighting, MipTexture, Occluder, PlanePose, Scene, SeaSpec, camera_pose, render_textured_plane
 from estimation.camera import CameraModel
 from estimation.frames import body_to_pad
 
@@ -184,6 +184,20 @@ def test_sea_moves_and_ship_tilt_moves_the_sea(scene, settings):
     tilted = PlanePose(body_to_pad(0.1, 0.0, 0.0), np.array([0.0, 0.0, -3.0]))
     c = scene.render(camera, body, np.eye(3), sea_plane=tilted)
     assert np.abs(a[corner].astype(int) - c[corner].astype(int)).mean() > 1.0
+
+
+def test_a_scene_under_another_sea_draws_what_a_new_scene_would_and_shares_the_deck(scene, settings):
+    # A study draws the sea per run: only its texture is new, the rest (built in about a second) is shared.
+    camera = settings.camera("sim")
+    rough = SeaSpec(wave_contrast=45.0, drift_velocity=(1.0, -0.4))
+    shared = scene.with_sea(rough)
+    assert shared.pad_mip is scene.pad_mip and shared.deck_mip is scene.deck_mip and shared.sea == rough
+    assert scene.with_sea(scene.sea) is scene
+    body, r_lb = np.array([1.0, 6.0, 9.0]), body_to_pad(0.1, -0.05, 0.4)  # the deck's side in view: sea, deck and pad
+    kwargs = {"time_s": 3.0, "rng": None}
+    expected = Scene.build(settings.pad, sea=rough).render(camera, body, r_lb, **kwargs)
+    assert np.array_equal(shared.render(camera, body, r_lb, **kwargs), expected)
+    assert not np.array_equal(scene.render(camera, body, r_lb, **kwargs), expected)  # the sea does show
 
 
 def test_camera_below_the_deck_sees_only_sea(scene, settings):
