@@ -108,6 +108,7 @@ class FlightCore:
         self.controller = PositionController(settings.control)  # thesis Table 4.2
         self.landing_controller = PositionController(settings.control.autonomous)
         landing = settings.landing
+        self._view_frame = "pad"  # the frame the view keeper's steady tilt is in: "pad", or "search" (local)
         self.view_keeper = ViewKeeper(
             CameraView.of(settings.camera(settings.vision.camera)),
             settings.driver.drone_config.euler_angle_max,
@@ -479,12 +480,20 @@ class FlightCore:
             return None, "planner: no estimate, hovering", False
         if not isinstance(self.planner, AutonomousLanding):
             return self.controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
-        if guidance.local:  # the pad never seen: nothing to keep in view, the nose stays put
-            self.setpoint = Setpoint(self.setpoint.position, estimate.yaw, self.setpoint.velocity)
-            move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+        # Keep the pad in view: the nose across the steady tilt; searching, the body upwind of where the tilted camera
+        # should look; the tilt bounded by the pad's place in the view (not known in the search's local frame).
+        frame = "search" if guidance.local else "pad"
+        if frame != self._view_frame:
+            self.view_keeper.reset()  # its steady tilt and yaw are in the other frame
+            self._view_frame = frame
+        position = np.array(self.setpoint.position)
+        if guidance.look:
+            position[:2] += self.view_keeper.look_offset(float(estimate.position[2]))
+        self.setpoint = Setpoint(clamp_setpoint(position, self.settings.control), self.view_keeper.yaw(t, estimate.yaw), self.setpoint.velocity)
+        move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+        if guidance.local:
+            self.view_keeper.record(t, move, estimate.yaw)
         else:
-            self.setpoint = Setpoint(self.setpoint.position, self.view_keeper.yaw(t, estimate.yaw), self.setpoint.velocity)
-            move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
             move = self.view_keeper.limit(t, move, estimate.position, estimate.yaw)
         return self._with_climb_feedforward(move, self.setpoint, estimate), "", False
 

@@ -21,6 +21,7 @@ class Guidance:
     setpoint: Setpoint | None = None
     move: Move | None = None
     local: bool = False  # the set-point is in the search's dead-reckoned local frame, not the pad frame
+    look: bool = False  # searching: the set-point is where the camera should look (the core moves the body upwind of it)
 
     @classmethod
     def hover(cls) -> "Guidance":

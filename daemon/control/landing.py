@@ -282,7 +282,7 @@ class AutonomousLanding:
         x = float(centre[0]) + radius * math.cos(theta)
         y = float(centre[1]) + radius * math.sin(theta)
         guidance = self._setpoint((x, y, self._search_z))
-        return Guidance(GuidanceKind.SETPOINT, setpoint=guidance.setpoint, local=local)
+        return Guidance(GuidanceKind.SETPOINT, setpoint=guidance.setpoint, local=local, look=True)
 
     def _approach(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
@@ -493,7 +493,8 @@ class AutonomousLanding:
             self._spiral_started, theta, radius = t, 0.0, 0.0
         self._ramp_point = None
         self._ramp_origin = np.array([float(estimate.position[0]), float(estimate.position[1]), self._fallback_z])
-        return self._setpoint((radius * math.cos(theta), radius * math.sin(theta), self._fallback_z))
+        guidance = self._setpoint((radius * math.cos(theta), radius * math.sin(theta), self._fallback_z))
+        return Guidance(GuidanceKind.SETPOINT, setpoint=guidance.setpoint, look=True)
 
     def _note(self, t: float, mode: str, reason: str) -> None:
         """Log FALLBACK's and ABORT's own changes of behaviour (hold / search / hover / back to the deck),

@@ -115,6 +115,14 @@ class ViewKeeper:
             self._yaw = wrap_angle(self._yaw + max(-self.yaw_rate * dt, min(self.yaw_rate * dt, turn)))
         return self._yaw
 
+    def look_offset(self, height: float) -> np.ndarray:
+        """Where to put the body, from the point the camera should look at (pad or search frame, m): tilted by
+        the steady tilt θ toward u, the camera looks h·tan θ the other way, so the body goes h·tan θ toward u."""
+        tilt = float(np.hypot(*self.steady))
+        if tilt < 1e-6:
+            return np.zeros(2)
+        return self.steady / tilt * max(height, 0.0) * math.tan(tilt)
+
     def limit(self, t: float, move: Move, position: np.ndarray, yaw: float) -> Move:
         """``move`` with its tilt kept inside the view's window (never tighter than the steady tilt); records the
         commanded tilt into the steady tilt."""
@@ -127,10 +135,12 @@ class ViewKeeper:
             pitch = min(max(pitch, min(window.pitch[0], steady_pitch)), max(window.pitch[1], steady_pitch))
         if window.roll is not None:
             roll = min(max(roll, min(window.roll[0], steady_roll)), max(window.roll[1], steady_roll))
-        self._record(t, pitch, roll, yaw)
+        self.record(t, Move(roll / self.tilt_max, pitch / self.tilt_max, move.gaz, move.yaw), yaw)
         return Move(roll / self.tilt_max, pitch / self.tilt_max, move.gaz, move.yaw)
 
-    def _record(self, t: float, pitch: float, roll: float, yaw: float) -> None:
+    def record(self, t: float, move: Move, yaw: float) -> None:
+        """Fold a command's tilt into the steady tilt (pad or search frame, whichever ``yaw`` is in)."""
+        pitch, roll = move.pitch * self.tilt_max, move.roll * self.tilt_max
         dt = 0.0 if self._t is None else min(max(t - self._t, 0.0), 0.2)
         self._t = t
         c, s = math.cos(yaw), math.sin(yaw)

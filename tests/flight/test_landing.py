@@ -85,8 +85,8 @@ def test_search_when_pad_not_in_view_then_acquire(settings):
     drone = Fake([0.5, 0.5, 2.0])
     drone.vision = False
     drone.last_fix = -10.0
-    run(planner, drone, 3.0)
-    assert planner.phase is Phase.SEARCH
+    _, g = run(planner, drone, 3.0)
+    assert planner.phase is Phase.SEARCH and g.look  # where the camera should look, not where the body should be
     assert drone.position[2] > 2.5  # climbing to the search height
     drone.vision = True
     run(planner, drone, 1.0, t0=3.0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from daemon.control.pid import Move
 from daemon.control.view import CameraView, ViewKeeper, tilt_window
@@ -29,14 +30,8 @@ def _disc_in_image(camera, body_pad, height, roll, pitch, radius, margin_px=0.0)
 def test_camera_view_half_angles_follow_the_mounting(settings):
     camera = settings.camera("sim")
     view = CameraView.of(camera)
-    assert math.degrees(view.half_x) == pytest_approx(math.degrees(math.atan(camera.cy / camera.fy)))  # the nose at the image's top
-    assert math.degrees(view.half_y) == pytest_approx(math.degrees(math.atan(camera.cx / camera.fx)))
-
-
-def pytest_approx(value):
-    import pytest
-
-    return pytest.approx(value, abs=1e-9)
+    assert view.half_x == pytest.approx(math.atan(camera.cy / camera.fy))  # the nose at the image's top: x along the rows
+    assert view.half_y == pytest.approx(math.atan(camera.cx / camera.fx))
 
 
 def test_every_tilt_inside_the_window_keeps_the_disc_in_the_image(settings):
@@ -82,3 +77,13 @@ def test_the_window_never_holds_back_the_tilt_the_wind_needs_and_the_nose_turns_
     steps = np.abs(np.diff(targets))
     assert max(steps) <= math.radians(30.0) / 30 + 1e-9
     assert abs(abs(targets[-1]) - math.pi / 2) < 1e-6
+
+
+def test_searching_the_body_goes_upwind_so_the_tilted_camera_looks_where_asked(settings):
+    keeper = ViewKeeper(CameraView.of(settings.camera("sim")), math.radians(25.0), settings.pad.disc_radius, math.radians(3.0), 2.0, math.radians(5.0), math.radians(30.0))
+    t = 0.0
+    for _ in range(600):  # a steady 20° tilt toward +y: the wind blows toward −y
+        keeper.record(t, Move(-0.8, 0.0, 0.0, 0.0), 0.0)
+        t += 1 / 30
+    offset = keeper.look_offset(5.0)
+    assert offset[0] == pytest.approx(0.0, abs=1e-9) and abs(offset[1] - 5.0 * math.tan(0.8 * math.radians(25.0))) < 1e-3
