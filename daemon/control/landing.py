@@ -135,11 +135,13 @@ class AutonomousLanding:
             self._spiral_started = None
 
     def start(self, t: float, estimate: FusedEstimate | None) -> None:
-        acquired = estimate is not None and estimate.source is EstimateSource.VISION
-        if acquired:
-            assert estimate is not None
+        if estimate is not None and estimate.source is EstimateSource.VISION:
             self._approach_z = max(_height(estimate), self.settings.approach_height)
             self._enter(t, Phase.HORIZONTAL_APPROACH, "landing started with the pad in view")
+        elif estimate is not None and estimate.horizontal_std <= self.max_std(float(estimate.position[2])):
+            # The pad just out of view (the wind swung the camera away): fly to it on the prediction.
+            self._approach_z = max(_height(estimate), self.settings.approach_height)
+            self._enter(t, Phase.HORIZONTAL_APPROACH, f"landing started on the estimate (std {estimate.horizontal_std:.2f} m, pad out of view {estimate.vision_age_s:.1f} s)")
         else:
             self._enter(t, Phase.SEARCH, "landing started without a fresh vision fix")
 

@@ -25,8 +25,9 @@ def _fallback_planner(settings, **update):
 
 def test_fallback_flies_back_over_the_pad_and_lands_after_the_timeout(settings):
     planner = _fallback_planner(settings, fallback_timeout_s=10.0)
-    drone = Fake([1.5, -1.0, 3.0], std=0.05, drift=0.0)  # the EKF bridging with a steady std
-    drone.vision = False  # the estimate is there (EKF bridging), no fresh fixes: search times out
+    # The EKF bridging with a steady std, too wide to fly an approach on (max_std at 3 m: 0.3 m), sure enough to hold on.
+    drone = Fake([1.5, -1.0, 3.0], std=0.35, drift=0.0)
+    drone.vision = False  # the estimate is there, no fresh fixes: search times out
     drone.last_fix = -5.0
     t, g = run(planner, drone, 1.5)
     assert planner.phase is Phase.FALLBACK and "holding over the pad estimate" in planner.transitions[-1].reason

@@ -291,3 +291,16 @@ def test_operator_abort_is_logged(settings):
     planner.abort(t, "operator abort")
     assert planner.phase is Phase.ABORT and planner.transitions[-1].reason == "operator abort"
     assert planner.step(t + 0.1, drone.estimate(t + 0.1)).kind is GuidanceKind.HOVER
+
+
+def test_a_landing_started_just_after_the_pad_left_the_view_flies_to_it_on_the_estimate(settings):
+    planner = landing_planner(settings)
+    drone = Fake([2.0, 1.0, 6.0], std=0.05, drift=0.0)
+    drone.vision = False
+    drone.last_fix = -0.8  # the wind swung the camera away 0.8 s ago
+    _, g = run(planner, drone, 0.1)
+    assert planner.phase is Phase.HORIZONTAL_APPROACH and "on the estimate" in planner.transitions[-1].reason
+    drone.std = 2.0  # an estimate that has lost the pad for long: search
+    planner = landing_planner(settings)
+    run(planner, drone, 0.1)
+    assert planner.phase is Phase.SEARCH
