@@ -88,6 +88,7 @@ class AutonomousLanding:
         self._committed_at: float | None = None
         self._land_at: float | None = None  # when the land command went out
         self._touchdown_z = 0.0
+        self._sinking = False  # the committed descent's last centimetres: centred at touchdown_height, sinking to contact
         self._land_when_over_deck: str | None = None  # ABORT: why we land, once back over the deck
         self._go_arounds = 0
         self._go_around_target: tuple[float, float, float] | None = None
@@ -369,7 +370,7 @@ class AutonomousLanding:
         return self._setpoint((0.0, 0.0, final_z))
 
     def _after_commit(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
-        """Committed: keep centring on the PID while descending, send land just above the deck.
+        """Committed: keep centring on the PID while descending, send land as the deck meets the drone.
 
         The drone's own landing descent holds position only by optical flow;
         flying the last decimetres ourselves keeps the vision-grade centring
@@ -377,12 +378,12 @@ class AutonomousLanding:
         height the pad is too close to see whole; the EKF bridges the last
         fraction of a second), but a missing estimate sends land at once.
         The descent is steady in the world (the deck comes up to meet it at
-        the calm moment the commit was timed for); just above the deck it
-        holds until centred within ``touchdown_radius`` and still (or the
-        timeout), the deck pressing against it lands at once. Drifting beyond
-        ``recentre_radius`` while still above the touchdown height, or not
-        being down by the timeout, un-commits: back up to the final height to
-        commit again.
+        the calm moment the commit was timed for); at ``touchdown_height`` it
+        holds until centred within ``touchdown_radius`` and still, then sinks
+        onto the deck on the PID and sends land on contact (after the timeout
+        it lands as it is). Drifting beyond ``recentre_radius`` while still
+        above the touchdown height, or not being down by the timeout,
+        un-commits: back up to the final height to commit again.
         """
         s = self.settings
         assert self._committed_at is not None
@@ -392,25 +393,28 @@ class AutonomousLanding:
                 height = min(height, inputs.altitude)  # the ultrasound is the better judge of the last centimetres
             offset = None if estimate is None else math.hypot(float(estimate.position[0]), float(estimate.position[1]))
             speed = None if estimate is None else math.hypot(float(estimate.velocity[0]), float(estimate.velocity[1]))
-            # Low, centred and still: the drone's own landing (optical-flow hold over the deck) keeps it there. The
-            # deck come up against it (or the wait to centre over): land now. Not down by the timeout: the deck got
-            # away from the descent (the swell's timing was off), so go back up and time it again.
-            low = height is not None and height <= s.touchdown_height
+            # Down at touchdown_height, centred and still: sink the last centimetres on the PID, which holds the tilt
+            # the wind needs (the drone's own landing starts its hold untrimmed and drifts), and land when the deck is
+            # against the drone. Not centred: hold there until it is, or land after the timeout. Not down by the
+            # timeout: the deck got away from the descent (the swell's timing was off): go back up, time it again.
+            low = height is not None and height <= s.touchdown_height + 0.01
             touching = height is not None and height <= s.touchdown_contact_height
             ready = low and offset is not None and speed is not None and offset <= s.touchdown_radius and speed <= s.final_max_speed
+            self._sinking = self._sinking or ready
             timed_out = t - self._committed_at >= s.final_descent_timeout_s
-            if height is None or ready or touching or (low and timed_out):
+            if height is None or touching or (low and timed_out and not self._sinking):
                 self._land_at = t
-                why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + ("" if ready else (", on the deck" if touching else ", timed out centring"))
+                why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + (", on the deck" if touching else ", timed out centring")
                 self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"touchdown: land command ({why})"))
                 return Guidance.land()
-            if timed_out and estimate is not None:
+            if timed_out and not low and estimate is not None:
                 return self._uncommit(t, estimate, f"not down {s.final_descent_timeout_s:.0f} s after the commit (at {height:.2f} m): the deck got away")
             assert estimate is not None and offset is not None
             if offset > s.recentre_radius and self.phase is Phase.FINAL:
                 return self._uncommit(t, estimate, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m")
             dt = 0.0 if self._last_tick is None else max(0.0, min(t - self._last_tick, 0.2))
-            floor = estimate.deck_heave + s.touchdown_height - 0.03  # just below the touchdown height over the deck now
+            # The floor over the deck as it is now: touchdown_height, or (sinking) a little into the deck.
+            floor = estimate.deck_heave + (s.touchdown_contact_height - 0.05 if self._sinking else s.touchdown_height)
             self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, floor)
             self._last_tick = t
             return self._setpoint((0.0, 0.0, self._touchdown_z), (0.0, 0.0, -s.final_descent_speed))
@@ -424,6 +428,7 @@ class AutonomousLanding:
     def _uncommit(self, t: float, estimate: FusedEstimate, why: str) -> Guidance:
         """Back from the committed descent to FINAL's hold, to commit again."""
         self._committed_at = None
+        self._sinking = False
         final_z = self._final_z(estimate)
         self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"{why}; back up to {final_z:.2f} m"))
         self._last_tick = t
