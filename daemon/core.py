@@ -475,7 +475,8 @@ class FlightCore:
             return guidance.move, "planner: open-loop move", False
         assert guidance.setpoint is not None
         sp = guidance.setpoint
-        self.setpoint = Setpoint(clamp_setpoint(np.array(sp.position), self.settings.control), sp.yaw, sp.velocity)
+        onto_deck = isinstance(self.planner, AutonomousLanding) and self.planner.committed
+        self.setpoint = Setpoint(clamp_setpoint(np.array(sp.position), self.settings.control, 0.0 if onto_deck else None), sp.yaw, sp.velocity)
         if estimate is None:
             return None, "planner: no estimate, hovering", False
         if not isinstance(self.planner, AutonomousLanding):
@@ -489,7 +490,7 @@ class FlightCore:
         position = np.array(self.setpoint.position)
         if guidance.look:
             position[:2] += self.view_keeper.look_offset(float(estimate.position[2]))
-        self.setpoint = Setpoint(clamp_setpoint(position, self.settings.control), self.view_keeper.yaw(t, estimate.yaw), self.setpoint.velocity)
+        self.setpoint = Setpoint(clamp_setpoint(position, self.settings.control, 0.0 if onto_deck else None), self.view_keeper.yaw(t, estimate.yaw), self.setpoint.velocity)
         move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
         if guidance.local:
             self.view_keeper.record(t, move, estimate.yaw)

@@ -393,31 +393,35 @@ class AutonomousLanding:
                 height = min(height, inputs.altitude)  # the ultrasound is the better judge of the last centimetres
             offset = None if estimate is None else math.hypot(float(estimate.position[0]), float(estimate.position[1]))
             speed = None if estimate is None else math.hypot(float(estimate.velocity[0]), float(estimate.velocity[1]))
-            # Down at touchdown_height, centred and still: sink the last centimetres on the PID, which holds the tilt
-            # the wind needs (the drone's own landing starts its hold untrimmed and drifts), and land when the deck is
-            # against the drone. Not centred: hold there until it is, or land after the timeout. Not down by the
-            # timeout: the deck got away from the descent (the swell's timing was off): go back up, time it again.
-            low = height is not None and height <= s.touchdown_height + 0.01
+            # Down at touchdown_height (the set-point at its floor over the deck), centred and still: sink the last
+            # centimetres on the PID, which holds the tilt the wind needs (the drone's own landing starts its hold
+            # untrimmed and drifts), and land when the deck is against the drone. Not centred: hold there until it
+            # is, or land as it is after the timeout. The set-point never down by the timeout: the deck got away
+            # from the descent (the swell's timing was off): go back up and time it again.
+            assert self._committed_at is not None
             touching = height is not None and height <= s.touchdown_contact_height
-            ready = low and offset is not None and speed is not None and offset <= s.touchdown_radius and speed <= s.final_max_speed
-            self._sinking = self._sinking or ready
             timed_out = t - self._committed_at >= s.final_descent_timeout_s
-            if height is None or touching or (low and timed_out and not self._sinking):
+            at_floor = estimate is not None and self._touchdown_z <= estimate.deck_heave + s.touchdown_height + 1e-6
+            if height is None or touching or (timed_out and (at_floor or self._sinking)):
                 self._land_at = t
                 why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + (", on the deck" if touching else ", timed out centring")
                 self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"touchdown: land command ({why})"))
                 return Guidance.land()
-            if timed_out and not low and estimate is not None:
+            assert estimate is not None and offset is not None and speed is not None
+            if timed_out:
                 return self._uncommit(t, estimate, f"not down {s.final_descent_timeout_s:.0f} s after the commit (at {height:.2f} m): the deck got away")
-            assert estimate is not None and offset is not None
-            if offset > s.recentre_radius and self.phase is Phase.FINAL:
+            if offset > s.recentre_radius and not self._sinking:
                 return self._uncommit(t, estimate, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m")
+            self._sinking = self._sinking or (at_floor and offset <= s.touchdown_radius and speed <= s.final_max_speed)
             dt = 0.0 if self._last_tick is None else max(0.0, min(t - self._last_tick, 0.2))
             # The floor over the deck as it is now: touchdown_height, or (sinking) a little into the deck.
             floor = estimate.deck_heave + (s.touchdown_contact_height - 0.05 if self._sinking else s.touchdown_height)
-            self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, floor)
+            sinking_to = self._touchdown_z - s.final_descent_speed * dt
+            self._touchdown_z = max(sinking_to, floor)
             self._last_tick = t
-            return self._setpoint((0.0, 0.0, self._touchdown_z), (0.0, 0.0, -s.final_descent_speed))
+            # At the floor the set-point moves with the deck (no sink rate left to feed forward into the climb).
+            vz = -s.final_descent_speed if sinking_to > floor else estimate.deck_heave_rate
+            return self._setpoint((0.0, 0.0, self._touchdown_z), (0.0, 0.0, vz))
         if self.phase is not Phase.LANDED and self.phase is not Phase.ABORT:
             if inputs.landed:
                 self._enter(t, Phase.LANDED, "the drone reports it is landed")

@@ -61,9 +61,12 @@ def validate_setpoint(setpoint: Setpoint, settings: ControlSettings) -> Setpoint
     return Setpoint(setpoint.position, wrap_angle(setpoint.yaw), setpoint.velocity)
 
 
-def clamp_setpoint(position: np.ndarray, settings: ControlSettings) -> tuple[float, float, float]:
-    """Planner-generated set-points are clamped (a planner must never command past the limits)."""
+def clamp_setpoint(position: np.ndarray, settings: ControlSettings, lowest: float | None = None) -> tuple[float, float, float]:
+    """Planner-generated set-points are clamped (a planner must never command past the limits); ``lowest``
+    replaces the lowest height for a landing's committed descent, which flies down onto the deck."""
     lo, hi = np.array(settings.setpoint_min), np.array(settings.setpoint_max)
+    if lowest is not None:
+        lo[2] = lowest
     x, y, z = np.clip(np.asarray(position, dtype=float), lo, hi)
     return float(x), float(y), float(z)
 

@@ -250,9 +250,14 @@ def test_a_committed_descent_lands_when_the_deck_meets_it_and_goes_back_up_when_
     planner = landing_planner(settings)
     drone = Fake([0.0, 0.0, 1.0])
     t, g = run(planner, drone, 30.0, until=lambda p, g: p.committed)
-    t, g = run(planner, drone, s.final_descent_timeout_s + 0.01, t0=t, follow=False)  # the deck sinks as fast as the drone
-    assert not planner.committed and "the deck got away" in planner.transitions[-1].reason
-    assert g.kind is GuidanceKind.SETPOINT and g.setpoint.position[2] == pytest.approx(s.final_height)  # to commit again
+    t_commit = t
+    while planner.committed:  # the deck falls away faster than the committed descent sinks
+        drone.heave_rate = -2.0 * s.final_descent_speed
+        drone.heave += drone.heave_rate * DT
+        g = planner.step(t, drone.estimate(t), LandingInputs())
+        t += DT
+    assert t - t_commit == pytest.approx(s.final_descent_timeout_s, abs=2 * DT)
+    assert "the deck got away" in planner.transitions[-1].reason and g.kind is GuidanceKind.SETPOINT  # back up, to commit again
 
 
 def test_go_around_climbs_a_bounded_height_and_never_down(settings):
@@ -304,3 +309,18 @@ def test_a_landing_started_just_after_the_pad_left_the_view_flies_to_it_on_the_e
     planner = landing_planner(settings)
     run(planner, drone, 0.1)
     assert planner.phase is Phase.SEARCH
+
+
+def test_the_committed_descent_waits_centred_at_touchdown_height_before_sinking_onto_the_deck(settings):
+    s = settings.landing
+    planner = landing_planner(settings)
+    drone = Fake([0.0, 0.0, 1.0])
+    t, g = run(planner, drone, 30.0, until=lambda p, g: p.committed)
+    drone.position[:2] = [s.touchdown_radius + 0.01, 0.0]  # a gust: off-centre, though not enough to go back up
+    t, g = run(planner, drone, 1.5, t0=t, follow=False)
+    drone.position[2] = s.touchdown_height  # down at touchdown_height, off-centre: it holds there, not sinking
+    t, g = run(planner, drone, 0.2, t0=t, follow=False)
+    assert g.kind is GuidanceKind.SETPOINT and g.setpoint.position[2] == pytest.approx(s.touchdown_height) and g.setpoint.velocity[2] == 0.0
+    drone.position[:2] = [0.0, 0.0]  # centred again: sinks onto the deck, and lands on contact
+    t, g = run(planner, drone, 2.0, t0=t, until=lambda p, g: g.kind is GuidanceKind.LAND)
+    assert g.kind is GuidanceKind.LAND and "on the deck" in planner.transitions[-1].reason
