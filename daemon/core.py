@@ -109,6 +109,7 @@ class FlightCore:
         self.landing_controller = PositionController(settings.control.autonomous)
         landing = settings.landing
         self._view_frame = "pad"  # the frame the view keeper's steady tilt is in: "pad", or "search" (local)
+        self._frame_turn = 0.0  # the EKF's frame_turn the controllers and the view keeper have followed
         self.view_keeper = ViewKeeper(
             CameraView.of(settings.camera(settings.vision.camera)),
             settings.driver.drone_config.euler_angle_max,
@@ -194,6 +195,18 @@ class FlightCore:
         if self.ekf.on_vision(fix):
             self._vision_capture_t = capture_t if self._vision_capture_t is None else max(self._vision_capture_t, capture_t)
         self.baseline.on_vision(fix)
+        self._follow_frame_turn()
+
+    def _follow_frame_turn(self) -> None:
+        """The EKF restarted on vision with a turned pad frame: the controllers' integrals and the view keeper's
+        steady tilt and yaw are pad-frame quantities; turned with it, a restart does not spin the drone round."""
+        turn = wrap_angle(self.ekf.frame_turn - self._frame_turn)
+        if turn:
+            self._frame_turn = self.ekf.frame_turn
+            for controller in (self.controller, self.landing_controller):
+                controller.turn_frame(turn)
+            if self._view_frame == "pad":
+                self.view_keeper.turn_frame(turn)
 
     def attitude_at(self, t: float) -> tuple[float, float] | None:
         """Navdata (roll, pitch) nearest to ``t`` — e.g. an image's capture time, for the vision's tilt compensation."""

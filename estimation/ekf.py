@@ -153,6 +153,9 @@ class PadEkf:
         self._latest_nav: InertialSample | None = None
         self._nav_rejects = 0  # consecutive gated-out navdata velocity/altitude updates
         self._surface_odds = (-math.inf, 1.0)  # (t, the ultrasound's odds deck : water at the latest navdata)
+        # How far the pad frame has turned, summed over the restarts on vision (each redoes the yaw): whoever keeps
+        # pad-frame quantities across a restart (integrators, a yaw set-point) turns them by its change.
+        self.frame_turn = 0.0
         lo, hi = settings.heave_period_range_s
         self._w2_range = ((2.0 * math.pi / hi) ** 2, (2.0 * math.pi / lo) ** 2)
 
@@ -314,6 +317,7 @@ class PadEkf:
             x[ZD] = float(fix.position[2]) + x[H]
             p[ZD, keep] = p[keep, ZD] = p[H, keep]  # zd = fix height + h
             p[ZD, ZD] = r[2, 2] + p[H, H]
+            self.frame_turn = wrap_angle(self.frame_turn + float(x[PSI]) - float(self._x[PSI]))
             self._counts["reinitialised"] += 1
         self._x, self._p, self._t = x, p, fix.t
         self._last_vision_t = fix.t

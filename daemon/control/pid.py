@@ -112,6 +112,13 @@ class PositionController:
             pid.reset()
         self._last_t = None
 
+    def turn_frame(self, angle: float) -> None:
+        """The pad frame the errors are measured in turned by ``angle`` (an estimator's restart): the x and y
+        integrals — the steady push against the wind — are the same vector in the new frame."""
+        c, s = math.cos(angle), math.sin(angle)
+        ix, iy = self.x.integral, self.y.integral
+        self.x.integral, self.y.integral = c * ix - s * iy, s * ix + c * iy
+
     def update(self, t: float, setpoint: Setpoint, position: np.ndarray, velocity: np.ndarray, yaw: float) -> Move:
         """PCMD toward ``setpoint`` from the estimated pad-frame position/velocity/yaw."""
         dt = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)

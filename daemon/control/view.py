@@ -115,6 +115,13 @@ class ViewKeeper:
             self._yaw = wrap_angle(self._yaw + max(-self.yaw_rate * dt, min(self.yaw_rate * dt, turn)))
         return self._yaw
 
+    def turn_frame(self, angle: float) -> None:
+        """The pad frame turned by ``angle`` (an estimator's restart): the steady tilt and the yaw set-point with it."""
+        c, s = math.cos(angle), math.sin(angle)
+        self.steady = np.array([c * self.steady[0] - s * self.steady[1], s * self.steady[0] + c * self.steady[1]])
+        if self._yaw is not None:
+            self._yaw = wrap_angle(self._yaw + angle)
+
     def look_offset(self, height: float) -> np.ndarray:
         """Where to put the body, from the point the camera should look at (pad or search frame, m): tilted by
         the steady tilt θ toward u, the camera looks h·tan θ the other way, so the body goes h·tan θ toward u."""

@@ -119,3 +119,13 @@ def test_thesis_planner_waits_for_the_drone_to_reach_the_waypoint(settings):
         planner.step(t, _est(t, [1.0, 2.0, 3.5]))
         t += 0.05
     assert planner.waypoint_index == 0 and not planner.finished
+
+
+def test_a_turned_pad_frame_turns_the_integrals_with_it(settings):
+    controller = PositionController(settings.control.autonomous)
+    for k in range(60):  # a steady error along x builds the x integral (the push against a wind)
+        controller.update(k / 30, Setpoint((0.1, 0.0, 1.0)), np.array([0.0, 0.0, 1.0]), np.zeros(3), 0.0)
+    ix = controller.x.integral
+    assert ix > 0 and controller.y.integral == 0.0
+    controller.turn_frame(math.pi / 2)  # the estimator restarted with the frame a quarter turn round
+    assert controller.x.integral == pytest.approx(0.0, abs=1e-12) and controller.y.integral == pytest.approx(ix)

@@ -90,6 +90,7 @@ def test_outlier_fix_is_gated_and_consistent_disagreement_reinitialises():
     fly(ekf, 4.0, seed=9)
     t = 4.0
     z = ekf.estimate(t).position[2]  # same height: only the horizontal position disagrees
+    yaw_before = ekf.estimate(t).yaw
     far = VisionFix(t, np.array([3.0, -3.0, z]), 0.0, np.diag([1e-4] * 4))
     assert ekf.on_vision(far) is False
     assert ekf.stats.vision_rejected == 1
@@ -102,6 +103,8 @@ def test_outlier_fix_is_gated_and_consistent_disagreement_reinitialises():
         ekf.on_vision(VisionFix(t + 0.35 + 0.05 * k, np.array([3.0, -3.0, z]), 0.0, np.diag([1e-4] * 4)))
     assert ekf.stats.reinitialised == 1
     assert ekf.estimate(t + 1.4).position[0] == pytest.approx(3.0, abs=0.05)
+    # The restart took the fixes' yaw (0): the frame turned by minus the yaw it had, which frame_turn reports.
+    assert ekf.frame_turn == pytest.approx(math.remainder(-yaw_before, 2 * math.pi), abs=0.05)
 
 
 def test_fix_contradicting_the_ultrasound_or_unsure_is_dropped():
