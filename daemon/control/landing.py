@@ -139,7 +139,7 @@ class AutonomousLanding:
         if estimate is not None and estimate.source is EstimateSource.VISION:
             self._approach_z = max(_height(estimate), self.settings.approach_height)
             self._enter(t, Phase.HORIZONTAL_APPROACH, "landing started with the pad in view")
-        elif estimate is not None and estimate.horizontal_std <= self.max_std(float(estimate.position[2])):
+        elif estimate is not None and estimate.horizontal_std <= self.max_std(float(estimate.position[2]), approach=True):
             # The pad just out of view (the wind swung the camera away): fly to it on the prediction.
             self._approach_z = max(_height(estimate), self.settings.approach_height)
             self._enter(t, Phase.HORIZONTAL_APPROACH, f"landing started on the estimate (std {estimate.horizontal_std:.2f} m, pad out of view {estimate.vision_age_s:.1f} s)")
@@ -154,11 +154,13 @@ class AutonomousLanding:
         s = self.settings
         return s.acceptance_radius + s.acceptance_radius_per_m * max(height, 0.0)
 
-    def max_std(self, height: float) -> float:
-        """The horizontal std the approach tolerates at ``height``: the higher, the wider the view and the
-        acceptance radius, so the longer a pad out of view can be flown on the prediction."""
+    def max_std(self, height: float, approach: bool = False) -> float:
+        """The horizontal std the landing tolerates at ``height``: the higher, the wider the view and the
+        acceptance radius, so the longer a pad out of view can be flown on the prediction. Flying over to the
+        pad (``approach``) only needs the pad to come back into the view's footprint, far wider up high."""
         s = self.settings
-        return s.max_horizontal_std + s.max_horizontal_std_per_m * max(height, 0.0)
+        per_m = s.approach_std_per_m if approach else s.max_horizontal_std_per_m
+        return s.max_horizontal_std + per_m * max(height, 0.0)
 
     def inside_cone(self, position: np.ndarray) -> bool:
         s = self.settings
@@ -201,17 +203,18 @@ class AutonomousLanding:
         }[self.phase]
         return handler(t, estimate, inputs)
 
-    def _unsafe_reason(self, estimate: FusedEstimate | None, check_cone: bool = True) -> str | None:
-        """Why continuing the approach is unsafe now, or None. A pad out of view is not by itself: the
-        estimate's std says how long its prediction can be flown on."""
+    def _unsafe_reason(self, estimate: FusedEstimate | None, approach: bool = False) -> str | None:
+        """Why continuing is unsafe now, or None. A pad out of view is not by itself: the estimate's std says how
+        long its prediction can be flown on. The cone is not checked on the ``approach``: approaching is how
+        the drone gets into it."""
         s = self.settings
         if estimate is None:
             return "no pad estimate"
-        limit = self.max_std(float(estimate.position[2]))
+        limit = self.max_std(float(estimate.position[2]), approach)
         if estimate.horizontal_std > limit:
             age = "" if not math.isfinite(estimate.vision_age_s) else f", pad out of view {estimate.vision_age_s:.1f} s"
             return f"estimate std {estimate.horizontal_std:.3f} m above {limit:.2f} m{age}"
-        if check_cone and not self.inside_cone(estimate.position):
+        if not approach and not self.inside_cone(estimate.position):
             x, y, z = (float(v) for v in estimate.position)
             return f"outside the {s.cone_half_angle_deg:.0f}° cone above the pad at ({x:.2f}, {y:.2f}, {z:.2f}) m"
         return None
@@ -289,8 +292,7 @@ class AutonomousLanding:
 
     def _approach(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
-        # The cone is not checked here: approaching is how the drone gets into it.
-        reason = self._unsafe_reason(estimate, check_cone=False)
+        reason = self._unsafe_reason(estimate, approach=True)
         if reason is not None:
             return self._begin_go_around(t, estimate, reason)
         assert estimate is not None
@@ -442,7 +444,7 @@ class AutonomousLanding:
         s = self.settings
         assert self._go_around_target is not None
         if estimate is not None and _height(estimate) >= self._go_around_target[2] - 0.15:
-            if self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= self.max_std(float(estimate.position[2])):
+            if self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= self.max_std(float(estimate.position[2]), approach=True):
                 self._approach_z = max(_height(estimate), s.approach_height)
                 self._enter(t, Phase.HORIZONTAL_APPROACH, "climbed out and the pad is in view")
                 return self._approach(t, estimate, inputs)

@@ -101,6 +101,7 @@ class LandingSettings(BaseModel):
     landed_confirm_s: float = Field(gt=0, description="s after the land command before LANDED is declared without navdata saying so")
     max_horizontal_std: float = Field(gt=0, description="m; estimate std beyond this at the pad → GO_AROUND (a lost pad is ridden out on the prediction until then)")
     max_horizontal_std_per_m: float = Field(ge=0, description="m of extra tolerated std per metre of height")
+    approach_std_per_m: float = Field(ge=0, description="m of extra std per metre of height the horizontal approach tolerates (the pad need only come back into the view's footprint)")
     cone_half_angle_deg: float = Field(gt=0, lt=90, description="the drone must stay inside this cone above the pad")
     cone_min_radius: float = Field(gt=0, description="m; the cone's radius at the pad (so low hovering is not an abort)")
     go_around_climb: float = Field(gt=0, description="m climbed on GO_AROUND")

@@ -25,12 +25,13 @@ def _fallback_planner(settings, **update):
 
 def test_fallback_flies_back_over_the_pad_and_lands_after_the_timeout(settings):
     planner = _fallback_planner(settings, fallback_timeout_s=10.0)
-    # The EKF bridging with a steady std, too wide to fly an approach on (max_std at 3 m: 0.3 m), sure enough to hold on.
-    drone = Fake([1.5, -1.0, 3.0], std=0.35, drift=0.0)
+    # The EKF bridging with a steady std, too wide to fly an approach on at 1.5 m (0.375 m), sure enough to hold on.
+    drone = Fake([1.5, -1.0, 1.5], std=0.45, drift=0.0)
     drone.vision = False  # the estimate is there, no fresh fixes: search times out
     drone.last_fix = -5.0
     t, g = run(planner, drone, 1.5)
     assert planner.phase is Phase.FALLBACK and "holding over the pad estimate" in planner.transitions[-1].reason
+    assert planner.max_std(1.5, approach=True) < drone.std < settings.landing.fallback_max_std
     t, g = run(planner, drone, 7.0, t0=t)
     assert g.kind is GuidanceKind.SETPOINT and math.hypot(*drone.position[:2]) < 0.05  # back over the pad, not where it fell back
     assert settings.landing.approach_height - 0.05 <= drone.position[2] <= settings.landing.search_height + 0.05

@@ -264,7 +264,7 @@ def test_go_around_climbs_a_bounded_height_and_never_down(settings):
     s = settings.landing
     for start_z, expected in ((2.0, 3.0), (s.go_around_max_height - 0.3, s.go_around_max_height), (8.0, 8.0)):
         planner = landing_planner(settings)
-        drone = Fake([3.0, 0.0, start_z], std=1.0)  # too unsure at any of these heights: goes around at once
+        drone = Fake([3.0, 0.0, start_z], std=2.0)  # too unsure at any of these heights: goes around at once
         _, g = run(planner, drone, 0.02, follow=False)  # one tick
         assert planner.phase is Phase.GO_AROUND
         assert g.setpoint.position[2] == pytest.approx(max(expected, s.approach_height))
