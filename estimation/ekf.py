@@ -392,6 +392,9 @@ class PadEkf:
         k = self._p @ h.T @ s_inv
         self._x = self._x + k @ y
         self._x[PSI] = wrap_angle(float(self._x[PSI]))
+        # A linearised update may step the heave's w2 past zero (a heave fix far from its prediction); the model
+        # holds only for a period in range, and a negative w2 has no period at all.
+        self._x[W2] = min(max(float(self._x[W2]), self._w2_range[0]), self._w2_range[1])
         i_kh = np.eye(N_STATE) - k @ h
         self._p = i_kh @ self._p @ i_kh.T + k @ r @ k.T  # Joseph form: stays symmetric positive
         return True

@@ -24,6 +24,7 @@ import fnmatch
 import statistics
 import sys
 import time
+import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -55,8 +56,23 @@ def run_job(job: EnvelopeJob) -> dict:
     """Draw run ``job.seed`` of the cell, fly it, score it (module level: local processes and Dask workers call it)."""
     cell = job.envelope.cell(job.cell)
     draw = draw_run(job.envelope, cell, job.seed, job.settings)
-    result = run_once(job.settings, draw.scenario, job.seed, max_time_s=job.max_time_s, start_after_s=job.envelope.run.start_after_s)
+    try:
+        result = run_once(job.settings, draw.scenario, job.seed, max_time_s=job.max_time_s, start_after_s=job.envelope.run.start_after_s)
+    except Exception as error:  # a bug in one run is that run's failure, reported with where it was; the study goes on
+        return crashed(cell.name, job.seed, draw.parameters, error)
     return score(result, cell.name, draw.parameters, job.settings)
+
+
+def crashed(cell: str, seed: int, parameters: dict[str, float], error: Exception) -> dict:
+    """The report line of a run whose code raised: a failure like any other, naming the error and its place."""
+    frame = traceback.extract_tb(error.__traceback__)[-1] if error.__traceback__ else None
+    where = f" at {Path(frame.filename).name}:{frame.lineno} in {frame.name}" if frame else ""
+    return {
+        "cell": cell, "seed": seed, "on_pad": False, "landed": False, "crashed": True,
+        "outcome": f"crashed: {type(error).__name__}: {error}{where}",
+        "surface": None, "touchdown_error_m": None, "time_s": None, "go_arounds": 0, "left_ship": None,
+        "never_landed": False, "battery_forced": False, "final_phase": None, "parameters": parameters, "last_transitions": [],
+    }
 
 
 def score(result: RunResult, cell: str, parameters: dict[str, float], settings: Settings) -> dict:
@@ -96,6 +112,7 @@ def score(result: RunResult, cell: str, parameters: dict[str, float], settings: 
         "battery_percent": round(result.battery_percent, 2),
         "vision_frames": result.vision_frames,
         "vision_fixes": result.vision_fixes,
+        "crashed": False,
         "parameters": parameters,
         "last_transitions": result.transitions[-LAST_TRANSITIONS:],
         "wall_s": round(result.wall_s, 2),
@@ -214,6 +231,7 @@ def _cell_report(cell: Cell, runs: list[dict], reasons: list[str]) -> dict:
         "left_ship": sum(1 for r in runs if r["left_ship"]),
         "never_landed": sum(r["never_landed"] for r in runs),
         "battery_forced": sum(r["battery_forced"] for r in runs),
+        "crashed": sum(r["crashed"] for r in runs),
         "outside_envelope": bool(reasons),
         "outside_reasons": reasons,
         "failures": failures,
@@ -239,7 +257,8 @@ def summarise(cells: list[dict], outside: bool = False) -> dict:
         "left_ship": sum(1 for r in runs if r["left_ship"]),
         "hovered_until_battery_empty": sum(1 for r in runs if r["never_landed"] or r["battery_forced"]),
         "go_arounds": sum(r["go_arounds"] for r in runs),
-        "targets": {"cell_on_pad_percent": 95.0, "on_pad_percent": 98.0, "median_error_m": 0.05, "cell_median_error_m": 0.10, "left_ship": 0, "hovered_until_battery_empty": 0},
+        "crashed": sum(r["crashed"] for r in runs),
+        "targets": {"cell_on_pad_percent": 95.0, "on_pad_percent": 98.0, "median_error_m": 0.05, "cell_median_error_m": 0.10, "left_ship": 0, "hovered_until_battery_empty": 0, "crashed": 0},
     }
 
 

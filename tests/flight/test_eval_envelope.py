@@ -64,6 +64,33 @@ def test_a_run_that_never_lands_ends_as_a_failure_with_its_last_transitions(caps
     assert result["summary"]["hovered_until_battery_empty"] == 1 and cell["never_landed"] == 1
 
 
+@pytest.mark.timeout(120)
+def test_a_run_whose_code_raises_is_a_failure_naming_the_error_and_the_study_goes_on(capsys, monkeypatch):
+    from daemon.eval import envelope
+
+    def broken(*args, **kwargs):
+        raise ValueError("math domain error")
+
+    monkeypatch.setattr(envelope, "run_once", broken)
+    result = _study(capsys, "--runs-per-cell", "2", "--seed", "5")["result"]
+    cell = result["cells"][0]
+    assert cell["runs"] == 2 and cell["on_pad"] == 0 and cell["crashed"] == 2 and result["summary"]["crashed"] == 2
+    assert all(f["outcome"].startswith("crashed: ValueError: math domain error at test_eval_envelope.py:") for f in cell["failures"])
+
+
+@pytest.mark.timeout(300)
+def test_rough_sea_seed_2_lands_where_the_heave_update_once_drove_w2_negative(capsys):
+    # The EKF's update stepped the heave's w2 below zero and the next prediction's sqrt raised (run crashed).
+    result = json.loads(_json_of(capsys, ["eval", "envelope", "--cells", "thesis-rough-sea", "--seed", "2", "--json"]))
+    (run,) = result["cells"][0]["run_results"]
+    assert not run["crashed"] and run["landed"], run["outcome"]
+
+
+def _json_of(capsys, argv: list[str]) -> str:
+    assert main(argv) == 0
+    return capsys.readouterr().out
+
+
 def test_outside_cells_are_listed_with_their_reason_and_not_run_unless_asked(capsys):
     # The tilt pinned, so which cells are outside does not move with config.toml: at 25° strong wind on a ship underway.
     pinned = ["--set", "driver.drone_config.euler_angle_max_deg=25"]

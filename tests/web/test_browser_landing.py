@@ -43,14 +43,16 @@ async def test_take_off_then_land_on_pad(browser, product, settings):
         await page.screenshot(path=str(ARTIFACTS / "08-landing.png"))
         # The landing flies in real time: while it does, this page would only take CPU from the daemon.
         await page.close()
-        landed = await _wait_for(product, "touch-down", lambda s: not s["flying"] and (s.get("navdata") or {}).get("ctrl_state") == "LANDED", 150)
+        # The planner enters LANDED on its tick after the navdata reports the touch-down: a poll between the two
+        # reads FINAL, so the wait is for both.
+        landed = await _wait_for(product, "touch-down", lambda s: not s["flying"] and (s.get("navdata") or {}).get("ctrl_state") == "LANDED" and s["phase"] == "LANDED", 150)
         page = await _open(browser, product.url, DESKTOP)
         truth = landed["truth"]
         off_centre = math.hypot(truth["x"], truth["y"])
         print(f"\nlanded {off_centre * 100:.1f} cm from the pad centre (truth), phase {landed['phase']}")
         assert off_centre < settings.pad.disc_radius, f"landed {off_centre:.2f} m from the centre, off the {settings.pad.disc_radius} m pad"
         # The page shows the landed phase too (its own telemetry, not our poll): the daemon's phase stays put now.
-        await _until(page, f"document.querySelector('#phase').textContent === {landed['phase']!r}", 10, "the landed phase on the page")
+        await _until(page, "document.querySelector('#phase').textContent === 'LANDED'", 10, "the landed phase on the page")
         await page.screenshot(path=str(ARTIFACTS / "09-landed.png"))
         assert not page.errors, page.errors
     finally:
