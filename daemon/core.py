@@ -109,6 +109,8 @@ class FlightCore:
         self.controller = PositionController(settings.control)  # thesis Table 4.2
         self.landing_controller = PositionController(settings.control.autonomous)
         landing = settings.landing
+        self._view_frame = "pad"  # the frame the view keeper's steady tilt is in: "pad", or "search" (local)
+        self._frame_turn = 0.0  # the EKF's frame_turn the controllers and the view keeper have followed
         self.view_keeper = ViewKeeper(
             CameraView.of(settings.camera(settings.vision.camera)),
             settings.driver.drone_config.euler_angle_max,
@@ -196,6 +198,7 @@ class FlightCore:
         baseline_fix = self._baseline_fix(fix)
         if baseline_fix is not None:
             self.baseline.on_vision(baseline_fix)
+        self._follow_frame_turn()
 
     def _baseline_fix(self, fix: VisionObservation) -> VisionFix | None:
         """The thesis baseline takes pad-frame positions only: an ambiguous fix by the half-turn nearest its own
@@ -208,6 +211,17 @@ class FlightCore:
                 return None
             return min(fix.hypotheses, key=lambda h: abs(wrap_angle(float(h.yaw) - own.yaw)))
         return None
+
+    def _follow_frame_turn(self) -> None:
+        """The EKF restarted on vision with a turned pad frame: the controllers' integrals and the view keeper's
+        steady tilt and yaw are pad-frame quantities; turned with it, a restart does not spin the drone round."""
+        turn = wrap_angle(self.ekf.frame_turn - self._frame_turn)
+        if turn:
+            self._frame_turn = self.ekf.frame_turn
+            for controller in (self.controller, self.landing_controller):
+                controller.turn_frame(turn)
+            if self._view_frame == "pad":
+                self.view_keeper.turn_frame(turn)
 
     def attitude_at(self, t: float) -> tuple[float, float] | None:
         """Navdata (roll, pitch) nearest to ``t`` — e.g. an image's capture time, for the vision's tilt compensation."""
@@ -491,17 +505,26 @@ class FlightCore:
             return guidance.move, "planner: open-loop move", False
         assert guidance.setpoint is not None
         sp = guidance.setpoint
-        self.setpoint = Setpoint(clamp_setpoint(np.array(sp.position), self.settings.control), sp.yaw, sp.velocity)
+        onto_deck = isinstance(self.planner, AutonomousLanding) and self.planner.committed
+        self.setpoint = Setpoint(clamp_setpoint(np.array(sp.position), self.settings.control, 0.0 if onto_deck else None), sp.yaw, sp.velocity)
         if estimate is None:
             return None, "planner: no estimate, hovering", False
         if not isinstance(self.planner, AutonomousLanding):
             return self.controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
-        if guidance.local:  # the pad never seen: nothing to keep in view, the nose stays put
-            self.setpoint = Setpoint(self.setpoint.position, estimate.yaw, self.setpoint.velocity)
-            move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+        # Keep the pad in view: the nose across the steady tilt; searching, the body upwind of where the tilted camera
+        # should look; the tilt bounded by the pad's place in the view (not known in the search's local frame).
+        frame = "search" if guidance.local else "pad"
+        if frame != self._view_frame:
+            self.view_keeper.reset()  # its steady tilt and yaw are in the other frame
+            self._view_frame = frame
+        position = np.array(self.setpoint.position)
+        if guidance.look:
+            position[:2] += self.view_keeper.look_offset(float(estimate.position[2]))
+        self.setpoint = Setpoint(clamp_setpoint(position, self.settings.control, 0.0 if onto_deck else None), self.view_keeper.yaw(t, estimate.yaw), self.setpoint.velocity)
+        move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
+        if guidance.local:
+            self.view_keeper.record(t, move, estimate.yaw)
         else:
-            self.setpoint = Setpoint(self.setpoint.position, self.view_keeper.yaw(t, estimate.yaw), self.setpoint.velocity)
-            move = self.landing_controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw)
             move = self.view_keeper.limit(t, move, estimate.position, estimate.yaw)
         return self._with_climb_feedforward(move, self.setpoint, estimate), "", False
 

@@ -155,6 +155,9 @@ class PadEkf:
         self._nav_rejects = 0  # consecutive gated-out navdata velocity/altitude updates
         self._half_turn_assumed = False  # started on an ambiguous fix: no frame has shown which way the pad points yet
         self._surface_odds = (-math.inf, 1.0)  # (t, the ultrasound's odds deck : water at the latest navdata)
+        # How far the pad frame has turned, summed over the restarts on vision (each redoes the yaw): whoever keeps
+        # pad-frame quantities across a restart (integrators, a yaw set-point) turns them by its change.
+        self.frame_turn = 0.0
         lo, hi = settings.heave_period_range_s
         self._w2_range = ((2.0 * math.pi / hi) ** 2, (2.0 * math.pi / lo) ** 2)
 
@@ -346,6 +349,7 @@ class PadEkf:
             x[ZD] = float(fix.position[2]) + x[H]
             p[ZD, keep] = p[keep, ZD] = p[H, keep]  # zd = fix height + h
             p[ZD, ZD] = r[2, 2] + p[H, H]
+            self.frame_turn = wrap_angle(self.frame_turn + float(x[PSI]) - float(self._x[PSI]))
             self._counts["reinitialised"] += 1
         self._x, self._p, self._t = x, p, fix.t
         self._last_vision_t = fix.t
@@ -418,6 +422,9 @@ class PadEkf:
         k = self._p @ h.T @ s_inv
         self._x = self._x + k @ y
         self._x[PSI] = wrap_angle(float(self._x[PSI]))
+        # A linearised update may step the heave's w2 past zero (a heave fix far from its prediction); the model
+        # holds only for a period in range, and a negative w2 has no period at all.
+        self._x[W2] = min(max(float(self._x[W2]), self._w2_range[0]), self._w2_range[1])
         i_kh = np.eye(N_STATE) - k @ h
         self._p = i_kh @ self._p @ i_kh.T + k @ r @ k.T  # Joseph form: stays symmetric positive
         return True

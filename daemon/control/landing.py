@@ -89,6 +89,7 @@ class AutonomousLanding:
         self._committed_at: float | None = None
         self._land_at: float | None = None  # when the land command went out
         self._touchdown_z = 0.0
+        self._sinking = False  # the committed descent's last centimetres: centred at touchdown_height, sinking to contact
         self._land_when_over_deck: str | None = None  # ABORT: why we land, once back over the deck
         self._go_arounds = 0
         self._go_around_target: tuple[float, float, float] | None = None
@@ -136,11 +137,13 @@ class AutonomousLanding:
             self._spiral_started = None
 
     def start(self, t: float, estimate: FusedEstimate | None) -> None:
-        acquired = estimate is not None and estimate.source is EstimateSource.VISION
-        if acquired:
-            assert estimate is not None
+        if estimate is not None and estimate.source is EstimateSource.VISION:
             self._approach_z = max(_height(estimate), self.settings.approach_height)
             self._enter(t, Phase.HORIZONTAL_APPROACH, "landing started with the pad in view")
+        elif estimate is not None and estimate.horizontal_std <= self.max_std(float(estimate.position[2]), approach=True):
+            # The pad just out of view (the wind swung the camera away): fly to it on the prediction.
+            self._approach_z = max(_height(estimate), self.settings.approach_height)
+            self._enter(t, Phase.HORIZONTAL_APPROACH, f"landing started on the estimate (std {estimate.horizontal_std:.2f} m, pad out of view {estimate.vision_age_s:.1f} s)")
         else:
             self._enter(t, Phase.SEARCH, "landing started without a fresh vision fix")
 
@@ -152,11 +155,13 @@ class AutonomousLanding:
         s = self.settings
         return s.acceptance_radius + s.acceptance_radius_per_m * max(height, 0.0)
 
-    def max_std(self, height: float) -> float:
-        """The horizontal std the approach tolerates at ``height``: the higher, the wider the view and the
-        acceptance radius, so the longer a pad out of view can be flown on the prediction."""
+    def max_std(self, height: float, approach: bool = False) -> float:
+        """The horizontal std the landing tolerates at ``height``: the higher, the wider the view and the
+        acceptance radius, so the longer a pad out of view can be flown on the prediction. Flying over to the
+        pad (``approach``) only needs the pad to come back into the view's footprint, far wider up high."""
         s = self.settings
-        return s.max_horizontal_std + s.max_horizontal_std_per_m * max(height, 0.0)
+        per_m = s.approach_std_per_m if approach else s.max_horizontal_std_per_m
+        return s.max_horizontal_std + per_m * max(height, 0.0)
 
     def inside_cone(self, position: np.ndarray) -> bool:
         s = self.settings
@@ -200,18 +205,19 @@ class AutonomousLanding:
         }[self.phase]
         return handler(t, estimate, inputs)
 
-    def _unsafe_reason(self, estimate: FusedEstimate | None, check_cone: bool = True) -> str | None:
-        """Why continuing the approach is unsafe now, or None. A pad out of view is not by itself: the
-        estimate's std says how long its prediction can be flown on."""
+    def _unsafe_reason(self, estimate: FusedEstimate | None, approach: bool = False) -> str | None:
+        """Why continuing is unsafe now, or None. A pad out of view is not by itself: the estimate's std says how
+        long its prediction can be flown on. The cone is not checked on the ``approach``: approaching is how
+        the drone gets into it."""
         s = self.settings
         if estimate is None:
             return "no pad estimate"
-        limit = self.max_std(float(estimate.position[2]))
+        limit = self.max_std(float(estimate.position[2]), approach)
         if estimate.horizontal_std > limit:
             age = "" if not math.isfinite(estimate.vision_age_s) else f", pad out of view {estimate.vision_age_s:.1f} s"
             std, shown_limit = compared(estimate.horizontal_std, limit)
             return f"estimate std {std} m above {shown_limit} m{age}"
-        if check_cone and not self.inside_cone(estimate.position):
+        if not approach and not self.inside_cone(estimate.position):
             x, y, z = (float(v) for v in estimate.position)
             return f"outside the {s.cone_half_angle_deg:.0f}° cone above the pad at ({x:.2f}, {y:.2f}, {z:.2f}) m"
         return None
@@ -285,12 +291,11 @@ class AutonomousLanding:
         x = float(centre[0]) + radius * math.cos(theta)
         y = float(centre[1]) + radius * math.sin(theta)
         guidance = self._setpoint((x, y, self._search_z))
-        return Guidance(GuidanceKind.SETPOINT, setpoint=guidance.setpoint, local=local)
+        return Guidance(GuidanceKind.SETPOINT, setpoint=guidance.setpoint, local=local, look=True)
 
     def _approach(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s = self.settings
-        # The cone is not checked here: approaching is how the drone gets into it.
-        reason = self._unsafe_reason(estimate, check_cone=False)
+        reason = self._unsafe_reason(estimate, approach=True)
         if reason is not None:
             return self._begin_go_around(t, estimate, reason)
         assert estimate is not None
@@ -370,7 +375,7 @@ class AutonomousLanding:
         return self._setpoint((0.0, 0.0, final_z))
 
     def _after_commit(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
-        """Committed: keep centring on the PID while descending, send land just above the deck.
+        """Committed: keep centring on the PID while descending, send land as the deck meets the drone.
 
         The drone's own landing descent holds position only by optical flow;
         flying the last decimetres ourselves keeps the vision-grade centring
@@ -378,12 +383,12 @@ class AutonomousLanding:
         height the pad is too close to see whole; the EKF bridges the last
         fraction of a second), but a missing estimate sends land at once.
         The descent is steady in the world (the deck comes up to meet it at
-        the calm moment the commit was timed for); just above the deck it
-        holds until centred within ``touchdown_radius`` and still (or the
-        timeout), the deck pressing against it lands at once. Drifting beyond
-        ``recentre_radius`` while still above the touchdown height, or not
-        being down by the timeout, un-commits: back up to the final height to
-        commit again.
+        the calm moment the commit was timed for); at ``touchdown_height`` it
+        holds until centred within ``touchdown_radius`` and still, then sinks
+        onto the deck on the PID and sends land on contact (after the timeout
+        it lands as it is). Drifting beyond ``recentre_radius`` while still
+        above the touchdown height, or not being down by the timeout,
+        un-commits: back up to the final height to commit again.
         """
         s = self.settings
         assert self._committed_at is not None
@@ -393,28 +398,35 @@ class AutonomousLanding:
                 height = min(height, inputs.altitude)  # the ultrasound is the better judge of the last centimetres
             offset = None if estimate is None else math.hypot(float(estimate.position[0]), float(estimate.position[1]))
             speed = None if estimate is None else math.hypot(float(estimate.velocity[0]), float(estimate.velocity[1]))
-            # Low, centred and still: the drone's own landing (optical-flow hold over the deck) keeps it there. The
-            # deck come up against it (or the wait to centre over): land now. Not down by the timeout: the deck got
-            # away from the descent (the swell's timing was off), so go back up and time it again.
-            low = height is not None and height <= s.touchdown_height
+            # Down at touchdown_height (the set-point at its floor over the deck), centred and still: sink the last
+            # centimetres on the PID, which holds the tilt the wind needs (the drone's own landing starts its hold
+            # untrimmed and drifts), and land when the deck is against the drone. Not centred: hold there until it
+            # is, or land as it is after the timeout. The set-point never down by the timeout: the deck got away
+            # from the descent (the swell's timing was off): go back up and time it again.
+            assert self._committed_at is not None
             touching = height is not None and height <= s.touchdown_contact_height
-            ready = low and offset is not None and speed is not None and offset <= s.touchdown_radius and speed <= s.final_max_speed
             timed_out = t - self._committed_at >= s.final_descent_timeout_s
-            if height is None or ready or touching or (low and timed_out):
+            at_floor = estimate is not None and self._touchdown_z <= estimate.deck_heave + s.touchdown_height + 1e-6
+            if height is None or touching or (timed_out and (at_floor or self._sinking)):
                 self._land_at = t
-                why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + ("" if ready else (", on the deck" if touching else ", timed out centring"))
+                why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + (", on the deck" if touching else ", timed out centring")
                 self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"touchdown: land command ({why})"))
                 return Guidance.land()
-            if timed_out and estimate is not None:
+            assert estimate is not None and offset is not None and speed is not None
+            if timed_out:
                 return self._uncommit(t, estimate, f"not down {s.final_descent_timeout_s:.0f} s after the commit (at {height:.2f} m): the deck got away")
-            assert estimate is not None and offset is not None
-            if offset > s.recentre_radius and self.phase is Phase.FINAL:
+            if offset > s.recentre_radius and not self._sinking:
                 return self._uncommit(t, estimate, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m")
+            self._sinking = self._sinking or (at_floor and offset <= s.touchdown_radius and speed <= s.final_max_speed)
             dt = 0.0 if self._last_tick is None else max(0.0, min(t - self._last_tick, 0.2))
-            floor = estimate.deck_heave + s.touchdown_height - 0.03  # just below the touchdown height over the deck now
-            self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, floor)
+            # The floor over the deck as it is now: touchdown_height, or (sinking) a little into the deck.
+            floor = estimate.deck_heave + (s.touchdown_contact_height - 0.05 if self._sinking else s.touchdown_height)
+            sinking_to = self._touchdown_z - s.final_descent_speed * dt
+            self._touchdown_z = max(sinking_to, floor)
             self._last_tick = t
-            return self._setpoint((0.0, 0.0, self._touchdown_z), (0.0, 0.0, -s.final_descent_speed))
+            # At the floor the set-point moves with the deck (no sink rate left to feed forward into the climb).
+            vz = -s.final_descent_speed if sinking_to > floor else estimate.deck_heave_rate
+            return self._setpoint((0.0, 0.0, self._touchdown_z), (0.0, 0.0, vz))
         if self.phase is not Phase.LANDED and self.phase is not Phase.ABORT:
             if inputs.landed:
                 self._enter(t, Phase.LANDED, "the drone reports it is landed")
@@ -425,6 +437,7 @@ class AutonomousLanding:
     def _uncommit(self, t: float, estimate: FusedEstimate, why: str) -> Guidance:
         """Back from the committed descent to FINAL's hold, to commit again."""
         self._committed_at = None
+        self._sinking = False
         final_z = self._final_z(estimate)
         self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"{why}; back up to {final_z:.2f} m"))
         self._last_tick = t
@@ -434,7 +447,7 @@ class AutonomousLanding:
         s = self.settings
         assert self._go_around_target is not None
         if estimate is not None and _height(estimate) >= self._go_around_target[2] - 0.15:
-            if self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= self.max_std(float(estimate.position[2])):
+            if self._fresh_fixes >= s.acquire_fixes and estimate.horizontal_std <= self.max_std(float(estimate.position[2]), approach=True):
                 self._approach_z = max(_height(estimate), s.approach_height)
                 self._enter(t, Phase.HORIZONTAL_APPROACH, "climbed out and the pad is in view")
                 return self._approach(t, estimate, inputs)
@@ -497,7 +510,8 @@ class AutonomousLanding:
             self._spiral_started, theta, radius = t, 0.0, 0.0
         self._ramp_point = None
         self._ramp_origin = np.array([float(estimate.position[0]), float(estimate.position[1]), self._fallback_z])
-        return self._setpoint((radius * math.cos(theta), radius * math.sin(theta), self._fallback_z))
+        guidance = self._setpoint((radius * math.cos(theta), radius * math.sin(theta), self._fallback_z))
+        return Guidance(GuidanceKind.SETPOINT, setpoint=guidance.setpoint, look=True)
 
     def _note(self, t: float, mode: str, reason: str) -> None:
         """Log FALLBACK's and ABORT's own changes of behaviour (hold / search / hover / back to the deck),
