@@ -72,8 +72,15 @@ class VisionOutput:
     result: Any
     duration_s: float  # CPU time the pipeline took in the worker
     done_t: float  # s, daemon clock when the result arrived back
-    jpeg: bytes | None  # annotated frame for the console
     error: str | None = None  # the pipeline raised: message, the worker keeps running
+
+
+@dataclass(frozen=True, slots=True)
+class VisionPicture:
+    """The console's picture of a processed frame, annotated: sent after its result, so no fix waits on a JPEG."""
+
+    meta: FrameMeta
+    jpeg: bytes
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,7 +97,7 @@ class WorkerStarted:
     at: float
 
 
-WorkerEvent = VisionOutput | WorkerDied | WorkerStarted
+WorkerEvent = VisionOutput | VisionPicture | WorkerDied | WorkerStarted
 
 # A picklable callable that builds the pipeline inside the worker; the
 # pipeline is ``process(image_bgr, attitude, timestamp) -> result`` and may
@@ -130,20 +137,21 @@ def _child_main(factory: PipelineFactory, shm_name: str, doorbell: mp.connection
             last_seq, meta, image = taken
             started = time.process_time()
             error = None
-            jpeg = None
             result = None
             try:
                 result = pipeline.process(image, (meta.roll, meta.pitch), meta.capture_t)
-                if annotate and hasattr(pipeline, "annotate"):
-                    shown = pipeline.annotate(image, result)
-                else:
-                    shown = image
-                ok, encoded = cv2.imencode(".jpg", shown, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
-                jpeg = encoded.tobytes() if ok else None
             except Exception as exc:  # one bad frame must not kill vision
                 error = f"{type(exc).__name__}: {exc}"
-                result = None
-            results.send(("result", meta, result, time.process_time() - started, jpeg, error))
+            # The fix goes out first: the control loop acts on it while the console's picture is drawn and encoded.
+            results.send(("result", meta, result, time.process_time() - started, error))
+            try:
+                shown = pipeline.annotate(image, result) if annotate and result is not None and hasattr(pipeline, "annotate") else image
+                ok, encoded = cv2.imencode(".jpg", shown, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+            except Exception as exc:  # a drawing bug costs the picture, never the fix
+                results.send(("picture_error", f"annotating frame {meta.frame_number}: {type(exc).__name__}: {exc}"))
+            else:
+                if ok:
+                    results.send(("picture", meta, encoded.tobytes()))
     except (BrokenPipeError, EOFError, KeyboardInterrupt):
         return
     except Exception:
@@ -401,13 +409,17 @@ class VisionWorker:
             self._ready.set()
             self._emit(WorkerStarted(message[1], now))
         elif kind == "result":
-            _, meta, result, duration, jpeg, error = message
+            _, meta, result, duration, error = message
             self._unconsumed = False
             self.last_latency_s = now - meta.capture_t
             self._done_times.append(now)
             if error is not None:
                 self.last_error = error
-            self._emit(VisionOutput(meta, result, duration, now, jpeg, error))
+            self._emit(VisionOutput(meta, result, duration, now, error))
+        elif kind == "picture":
+            self._emit(VisionPicture(message[1], message[2]))
+        elif kind == "picture_error":
+            self.last_error = message[1]
         elif kind == "fatal":
             self.last_error = message[1].strip().splitlines()[-1]
 

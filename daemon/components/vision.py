@@ -25,7 +25,7 @@ from daemon.components.tasks import TaskSupervisor
 from daemon.core import FlightCore
 from daemon.interface import CommandRejected, VisionConfig, VisionProfileUpdate, VisionWorkerStatus
 from daemon.vision_factory import PIPELINES, pipeline_factory
-from daemon.vision_worker import FrameMeta, PipelineFactory, VisionOutput, VisionWorker, WorkerDied, WorkerStarted
+from daemon.vision_worker import FrameMeta, PipelineFactory, VisionOutput, VisionPicture, VisionWorker, WorkerDied, WorkerStarted
 from estimation.hsv import HsvProfile
 from estimation.vision_types import VisionResult
 
@@ -98,6 +98,8 @@ class VisionResults:
         async for event in self.worker.events():
             if isinstance(event, VisionOutput):
                 self._on_output(event)
+            elif isinstance(event, VisionPicture):
+                self.jpeg.publish(event.jpeg)
             elif isinstance(event, WorkerDied):
                 self._events.event("safety", "VISION_OK", "VISION_DOWN", f"vision worker died (exit code {event.exitcode}); restarting, dead reckoning meanwhile")
             elif isinstance(event, WorkerStarted):
@@ -106,8 +108,6 @@ class VisionResults:
     def _on_output(self, output: VisionOutput) -> None:
         self._meter.tick(output.done_t)
         self.fixes.add(output.done_t, 1.0 if output.result is not None and output.result.estimate is not None else 0.0)
-        if output.jpeg is not None:
-            self.jpeg.publish(output.jpeg)
         if output.result is not None:
             self.last_result = output.result
             self.last_result_t = output.meta.capture_t

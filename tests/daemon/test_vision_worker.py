@@ -8,7 +8,7 @@ import functools
 import numpy as np
 import pytest
 
-from daemon.vision_worker import FrameMeta, VisionOutput, VisionWorker, WorkerDied, WorkerStarted
+from daemon.vision_worker import FrameMeta, VisionOutput, VisionPicture, VisionWorker, WorkerDied, WorkerStarted
 from tests.conftest import shipped_settings
 from tests.daemon.pipelines import green_disc_frame, make_centroid, make_exit_on_red
 
@@ -18,13 +18,21 @@ SETTINGS = WORKER.model_copy(update={"max_width": 640, "max_height": 360, "resta
 pytestmark = pytest.mark.realtime
 
 
-async def next_output(worker: VisionWorker, timeout: float = 10.0) -> VisionOutput:
+async def next_output(worker: VisionWorker, timeout: float = 10.0, kind: type = VisionOutput) -> VisionOutput:
     async def first() -> VisionOutput:
         async for event in worker.events():
-            if isinstance(event, VisionOutput):
+            if isinstance(event, kind):
                 return event
 
     return await asyncio.wait_for(first(), timeout)
+
+
+async def result_then_picture(worker: VisionWorker, timeout: float = 10.0) -> tuple[VisionOutput, VisionPicture]:
+    """A frame's result, then its picture: the fix never waits for the console's JPEG."""
+    out = await next_output(worker, timeout)
+    picture = await next_output(worker, timeout, VisionPicture)
+    assert picture.meta == out.meta and picture.jpeg[:2] == b"\xff\xd8"
+    return out, picture
 
 
 async def test_result_matches_frame_and_carries_capture_time() -> None:
@@ -34,13 +42,12 @@ async def test_result_matches_frame_and_carries_capture_time() -> None:
         for u, v in [(100, 80), (500, 300)]:
             capture_t = loop.time()
             worker.submit(green_disc_frame(u, v), FrameMeta(7, capture_t, 0.01, -0.02))
-            out = await next_output(worker)
+            out, _ = await result_then_picture(worker)
             assert out.error is None
             assert out.meta == FrameMeta(7, capture_t, 0.01, -0.02)
             assert abs(out.result.u - u) < 1.0 and abs(out.result.v - v) < 1.0
             assert out.result.timestamp == capture_t
             assert out.done_t >= capture_t and worker.last_latency_s == pytest.approx(out.done_t - capture_t)
-            assert out.jpeg is not None and out.jpeg[:2] == b"\xff\xd8"
 
 
 async def test_slow_worker_gets_latest_frame_never_a_backlog() -> None:
@@ -137,13 +144,12 @@ async def test_real_pipeline_runs_in_the_worker_on_a_rendered_frame(settings) ->
     image = scene.render(camera, truth, body_to_pad(0.0, 0.0, 0.3))
     async with VisionWorker(pipeline_factory(settings), WORKER.model_copy(update={"max_width": camera.width, "max_height": camera.height})) as worker:
         worker.submit(image, FrameMeta(1, 5.0, 0.0, 0.0))
-        out = await next_output(worker, timeout=60)
+        out, _ = await result_then_picture(worker, timeout=60)
     assert out.error is None, out.error
     estimate = out.result.estimate
     assert estimate is not None, out.result.note
     assert estimate.timestamp == 5.0
     assert np.linalg.norm(estimate.position - truth) < 0.05
-    assert out.jpeg is not None
 
 
 def test_result_bytes_are_taken_only_as_whole_messages() -> None:
