@@ -7,12 +7,13 @@ whatever the caller says it is, so the same code flies the drone from the
 asyncio runtime (monotonic clock), replays a recording, and runs the
 lock-step landing evaluation many times faster than real time.
 
-Safety rules live here, driven only by timestamps, and apply whatever the
-mode: navdata silent 0.5 s → hover, 3 s → land; battery low → land; in
-MANUAL the pad out of sight (dead-man) → hover; vision lost during a
-descent → the landing planner goes around or holds, never a blind touchdown.
-Emergency overrides everything and is returned at once by :meth:`emergency`
-so the runtime can put it on the wire without waiting for a tick.
+The safety rules (:mod:`daemon.flight.safety`) are driven only by
+timestamps and apply whatever the mode: navdata silent 0.5 s → hover, 3 s →
+land; battery low → land; in MANUAL the pad out of sight (dead-man) → hover;
+vision lost during a descent → the landing planner goes around or holds,
+never a blind touchdown. Emergency overrides everything and is returned at
+once by :meth:`emergency` so the runtime can put it on the wire without
+waiting for a tick. The parts the core is made of are in :mod:`daemon.flight`.
 """
 
 from __future__ import annotations
@@ -96,8 +97,6 @@ class FlightCore:
         self._operator = OperatorModes(settings.control, settings.safety)
         self._landing = LandingFlight(settings, self._log)
         self.controller = PositionController(settings.control)  # thesis Table 4.2: SETPOINT mode and the thesis planner
-        self.landing_controller = self._landing.landing_controller
-        self.view_keeper = self._landing.view_keeper
         self.mode: Mode = Mode.MANUAL
         self.setpoint: Setpoint | None = None
         self._shots = OneShots()
@@ -113,7 +112,11 @@ class FlightCore:
 
     def on_vision(self, result: VisionResult, t: float) -> None:
         """Feed one vision result that arrived at ``t`` (see :meth:`EstimateIntake.on_vision`)."""
-        self._intake.on_vision(result, t)
+        if self._intake.on_vision(result, t):
+            turn = self._intake.frame_turn()  # an EKF restart turned the pad frame: turn what is in it, not the drone
+            if turn:
+                self.controller.turn_frame(turn)
+                self._landing.turn_frame(turn)
 
     def attitude_at(self, t: float) -> tuple[float, float] | None:
         """Navdata (roll, pitch) nearest to ``t`` — e.g. an image's capture time, for the vision's tilt compensation."""
@@ -251,7 +254,11 @@ class FlightCore:
         if self.mode is Mode.MANUAL:
             move, why = self._operator.manual(t, self._intake.vision_age(t), warnings)
         elif self.mode is Mode.SETPOINT:
-            move, why = self._setpoint_mode(t, estimate)
+            if self.setpoint is None:
+                self.setpoint = self._hold_here()
+            # Still None (nothing to hold at) with live sticks, this fails the tick: a hover with the error as reason.
+            self.setpoint = self._operator.steered(t, self.setpoint, self._last_tick)  # type: ignore[arg-type]
+            move, why = self._operator.fly_setpoint(t, estimate, self.setpoint, self.controller)
         elif self.mode is Mode.EXTERNAL:
             move, why = self._operator.external(t, estimate, warnings)
         else:
@@ -267,15 +274,6 @@ class FlightCore:
         if (not self.flying or shots.land_sent) and not shots.takeoff:
             move = None  # on the deck, or landing: PCMD would do nothing useful; keep the link alive with hover
         return Actions(takeoff=shots.takeoff, land=shots.land, move=move, hover=move is None, reasons=tuple(reasons))
-
-    def _setpoint_mode(self, t: float, estimate: FusedEstimate | None) -> tuple[Move | None, str]:
-        if self.setpoint is None:
-            self.setpoint = self._hold_here()
-        # Still None (nothing to hold at) with live sticks, this fails the tick: a hover with the error as reason.
-        self.setpoint = self._operator.steered(t, self.setpoint, self._last_tick)  # type: ignore[arg-type]
-        if estimate is None or self.setpoint is None:
-            return None, "set-point: no estimate, hovering"
-        return self.controller.update(t, self.setpoint, estimate.position, estimate.velocity, estimate.yaw), ""
 
     # ---- snapshot & helpers ---------------------------------------------------------
 
@@ -323,7 +321,7 @@ class FlightCore:
         self._log.add(self._now(t), "mode", self.mode.value, mode.value, reason)
         self.mode = mode
         self.controller.reset()
-        self.landing_controller.reset()
+        self._landing.landing_controller.reset()
 
 
 __all__ = ["Actions", "CoreSnapshot", "CoreTransition", "FlightCore", "Mode", "EstimateSource"]

@@ -92,8 +92,8 @@ class AutonomousLanding:
     def acceptance_radius(self, height: float) -> float:
         return self.geometry.acceptance_radius(height)
 
-    def max_std(self, height: float) -> float:
-        return self.geometry.max_std(height)
+    def max_std(self, height: float, approach: bool = False) -> float:
+        return self.geometry.max_std(height, approach)
 
     def inside_cone(self, position: np.ndarray) -> bool:
         return self.geometry.inside_cone(position)
@@ -118,6 +118,10 @@ class AutonomousLanding:
     def start(self, t: float, estimate: FusedEstimate | None) -> None:
         if estimate is not None and estimate.source is EstimateSource.VISION:
             self.approach.begin(t, estimate, "landing started with the pad in view")
+        elif estimate is not None and estimate.horizontal_std <= self.max_std(float(estimate.position[2]), approach=True):
+            # The pad just out of view (the wind swung the camera away): fly to it on the prediction.
+            reason = f"landing started on the estimate (std {estimate.horizontal_std:.2f} m, pad out of view {estimate.vision_age_s:.1f} s)"
+            self.approach.begin(t, estimate, reason)
         else:
             self.enter(t, Phase.SEARCH, "landing started without a fresh vision fix")
 

@@ -46,8 +46,7 @@ class Approach:
 
     def approach(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s, landing = self.settings, self._landing
-        # The cone is not checked here: approaching is how the drone gets into it.
-        reason = landing.geometry.unsafe_reason(estimate, check_cone=False)
+        reason = landing.geometry.unsafe_reason(estimate, approach=True)
         if reason is not None:
             return landing.recovery.begin_go_around(t, estimate, reason)
         assert estimate is not None

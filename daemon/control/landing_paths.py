@@ -27,12 +27,13 @@ class DeckSetpoints:
         """This tick's deck (level when there is no estimate)."""
         self._deck = (0.0, 0.0) if estimate is None else (estimate.deck_heave, estimate.deck_heave_rate)
 
-    def to(self, position: Vector, velocity: Vector = (0.0, 0.0, 0.0), local: bool = False) -> Guidance:
+    def to(self, position: Vector, velocity: Vector = (0.0, 0.0, 0.0), local: bool = False, look: bool = False) -> Guidance:
+        """``local`` and ``look`` as in :class:`Guidance`."""
         self.last = np.array(position, dtype=float)
         heave, rate = self._deck
         x, y, z = position
         vx, vy, vz = velocity
-        return Guidance(GuidanceKind.SETPOINT, setpoint=Setpoint((x, y, z - heave), 0.0, (vx, vy, vz - rate)), local=local)
+        return Guidance(GuidanceKind.SETPOINT, setpoint=Setpoint((x, y, z - heave), 0.0, (vx, vy, vz - rate)), local=local, look=look)
 
 
 class SetpointRamp:

@@ -54,10 +54,10 @@ class Recovery:
         if phase in (Phase.FALLBACK, Phase.ABORT):
             self._note_mode = None
 
-    def _acquired(self, estimate: FusedEstimate) -> bool:
-        """The pad seen in enough consecutive fresh fixes, and the estimate sure enough to approach on."""
+    def _acquired(self, estimate: FusedEstimate, approach: bool = False) -> bool:
+        """The pad seen in enough consecutive fresh fixes, and the estimate within ``max_std`` (``approach`` as there)."""
         landing = self._landing
-        return landing.fresh_fixes >= self.settings.acquire_fixes and estimate.horizontal_std <= landing.geometry.max_std(float(estimate.position[2]))
+        return landing.fresh_fixes >= self.settings.acquire_fixes and estimate.horizontal_std <= landing.geometry.max_std(float(estimate.position[2]), approach)
 
     def search(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
         s, landing = self.settings, self._landing
@@ -80,7 +80,7 @@ class Recovery:
             landing.spiral.restart(t)
         dx, dy = landing.spiral.offset(t)
         centre = np.zeros(2) if local else self._search_centre
-        return landing.setpoints.to((float(centre[0]) + dx, float(centre[1]) + dy, self._search_z), local=local)
+        return landing.setpoints.to((float(centre[0]) + dx, float(centre[1]) + dy, self._search_z), local=local, look=True)
 
     def begin_go_around(self, t: float, estimate: FusedEstimate | None, reason: str) -> Guidance:
         """Climb out of an unsafe approach (FALLBACK once the go-arounds are used up)."""
@@ -99,7 +99,7 @@ class Recovery:
         s, landing = self.settings, self._landing
         assert self._go_around_target is not None
         if estimate is not None and height_over_mean(estimate) >= self._go_around_target[2] - 0.15:
-            if self._acquired(estimate):
+            if self._acquired(estimate, approach=True):
                 landing.approach.begin(t, estimate, "climbed out and the pad is in view")
                 return landing.run(t, estimate, inputs)
             self._search_centre = np.zeros(2)
@@ -151,7 +151,7 @@ class Recovery:
         landing.spiral.begin(t)
         dx, dy = landing.spiral.offset(t)
         landing.ramp.reset()
-        return landing.setpoints.to((dx, dy, self._fallback_z))
+        return landing.setpoints.to((dx, dy, self._fallback_z), look=True)
 
     def _note(self, t: float, mode: str, reason: str) -> None:
         """Log FALLBACK's and ABORT's own changes of behaviour (hold / search / hover / back to the deck),

@@ -3,9 +3,10 @@
 FINAL holds ``final_height`` over the crest of the swell until the drone is
 centred, still and sure, and commits when the deck's heave predicted for the
 moment of contact is calm (or after ``final_wait_max_s`` of waiting for it).
-The committed descent is flown on the PID and sends land just above the
-deck; drifting off-centre or not being down in time un-commits, back up to
-FINAL's hold to commit again.
+The committed descent is flown on the PID down to ``touchdown_height``,
+sinks onto the deck once centred there and sends land on contact; drifting
+off-centre or not being down in time un-commits, back up to FINAL's hold to
+commit again.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ class Touchdown:
         self._committed_at: float | None = None
         self._land_at: float | None = None  # when the land command went out
         self._touchdown_z = 0.0
+        self._sinking = False  # the committed descent's last centimetres: centred at touchdown_height, sinking to contact
 
     @property
     def committed(self) -> bool:
@@ -79,7 +81,7 @@ class Touchdown:
         return landing.setpoints.to((0.0, 0.0, final_z))
 
     def committed_descent(self, t: float, estimate: FusedEstimate | None, inputs: LandingInputs) -> Guidance:
-        """Committed: keep centring on the PID while descending, send land just above the deck.
+        """Committed: keep centring on the PID while descending, send land as the deck meets the drone.
 
         The drone's own landing descent holds position only by optical flow;
         flying the last decimetres ourselves keeps the vision-grade centring
@@ -87,12 +89,12 @@ class Touchdown:
         height the pad is too close to see whole; the EKF bridges the last
         fraction of a second), but a missing estimate sends land at once.
         The descent is steady in the world (the deck comes up to meet it at
-        the calm moment the commit was timed for); just above the deck it
-        holds until centred within ``touchdown_radius`` and still (or the
-        timeout), the deck pressing against it lands at once. Drifting beyond
-        ``recentre_radius`` while still above the touchdown height, or not
-        being down by the timeout, un-commits: back up to the final height to
-        commit again.
+        the calm moment the commit was timed for); at ``touchdown_height`` it
+        holds until centred within ``touchdown_radius`` and still, then sinks
+        onto the deck on the PID and sends land on contact (after the timeout
+        it lands as it is). Drifting beyond ``recentre_radius`` while still
+        above the touchdown height, or not being down by the timeout,
+        un-commits: back up to the final height to commit again.
         """
         s, landing = self.settings, self._landing
         assert self._committed_at is not None
@@ -102,27 +104,33 @@ class Touchdown:
                 height = min(height, inputs.altitude)  # the ultrasound is the better judge of the last centimetres
             offset = None if estimate is None else math.hypot(float(estimate.position[0]), float(estimate.position[1]))
             speed = None if estimate is None else math.hypot(float(estimate.velocity[0]), float(estimate.velocity[1]))
-            # Low, centred and still: the drone's own landing (optical-flow hold over the deck) keeps it there. The
-            # deck come up against it (or the wait to centre over): land now. Not down by the timeout: the deck got
-            # away from the descent (the swell's timing was off), so go back up and time it again.
-            low = height is not None and height <= s.touchdown_height
+            # Down at touchdown_height (the set-point at its floor over the deck), centred and still: sink the last
+            # centimetres on the PID, which holds the tilt the wind needs (the drone's own landing starts its hold
+            # untrimmed and drifts), and land when the deck is against the drone. Not centred: hold there until it
+            # is, or land as it is after the timeout. The set-point never down by the timeout: the deck got away
+            # from the descent (the swell's timing was off): go back up and time it again.
             touching = height is not None and height <= s.touchdown_contact_height
-            ready = low and offset is not None and speed is not None and offset <= s.touchdown_radius and speed <= s.final_max_speed
             timed_out = t - self._committed_at >= s.final_descent_timeout_s
-            if height is None or ready or touching or (low and timed_out):
+            at_floor = estimate is not None and self._touchdown_z <= estimate.deck_heave + s.touchdown_height + 1e-6
+            if height is None or touching or (timed_out and (at_floor or self._sinking)):
                 self._land_at = t
-                why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + ("" if ready else (", on the deck" if touching else ", timed out centring"))
+                why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + (", on the deck" if touching else ", timed out centring")
                 self._note(t, f"touchdown: land command ({why})")
                 return Guidance.land()
-            if timed_out and estimate is not None:
+            assert estimate is not None and offset is not None and speed is not None
+            if timed_out:
                 return self._uncommit(t, estimate, f"not down {s.final_descent_timeout_s:.0f} s after the commit (at {height:.2f} m): the deck got away")
-            assert estimate is not None and offset is not None
-            if offset > s.recentre_radius and landing.phase is Phase.FINAL:
+            if offset > s.recentre_radius and not self._sinking:
                 return self._uncommit(t, estimate, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m")
+            self._sinking = self._sinking or (at_floor and offset <= s.touchdown_radius and speed <= s.final_max_speed)
             dt = 0.0 if landing.last_tick is None else max(0.0, min(t - landing.last_tick, 0.2))
-            floor = estimate.deck_heave + s.touchdown_height - 0.03  # just below the touchdown height over the deck now
-            self._touchdown_z = max(self._touchdown_z - s.final_descent_speed * dt, floor)
-            return landing.setpoints.to((0.0, 0.0, self._touchdown_z), (0.0, 0.0, -s.final_descent_speed))
+            # The floor over the deck as it is now: touchdown_height, or (sinking) a little into the deck.
+            floor = estimate.deck_heave + (s.touchdown_contact_height - 0.05 if self._sinking else s.touchdown_height)
+            sinking_to = self._touchdown_z - s.final_descent_speed * dt
+            self._touchdown_z = max(sinking_to, floor)
+            # At the floor the set-point moves with the deck (no sink rate left to feed forward into the climb).
+            vz = -s.final_descent_speed if sinking_to > floor else estimate.deck_heave_rate
+            return landing.setpoints.to((0.0, 0.0, self._touchdown_z), (0.0, 0.0, vz))
         if landing.phase is not Phase.LANDED and landing.phase is not Phase.ABORT:
             if inputs.landed:
                 landing.enter(t, Phase.LANDED, "the drone reports it is landed")
@@ -133,6 +141,7 @@ class Touchdown:
     def _uncommit(self, t: float, estimate: FusedEstimate, why: str) -> Guidance:
         """Back from the committed descent to FINAL's hold, to commit again."""
         self._committed_at = None
+        self._sinking = False
         final_z = self._landing.geometry.final_z(estimate)
         self._note(t, f"{why}; back up to {final_z:.2f} m")
         return self._landing.setpoints.to((0.0, 0.0, final_z))

@@ -61,9 +61,12 @@ def validate_setpoint(setpoint: Setpoint, settings: ControlSettings) -> Setpoint
     return Setpoint(setpoint.position, wrap_angle(setpoint.yaw), setpoint.velocity)
 
 
-def clamp_setpoint(position: np.ndarray, settings: ControlSettings) -> tuple[float, float, float]:
-    """Planner-generated set-points are clamped (a planner must never command past the limits)."""
+def clamp_setpoint(position: np.ndarray, settings: ControlSettings, lowest: float | None = None) -> tuple[float, float, float]:
+    """Planner-generated set-points are clamped (a planner must never command past the limits); ``lowest``
+    replaces the lowest height for a landing's committed descent, which flies down onto the deck."""
     lo, hi = np.array(settings.setpoint_min), np.array(settings.setpoint_max)
+    if lowest is not None:
+        lo[2] = lowest
     x, y, z = np.clip(np.asarray(position, dtype=float), lo, hi)
     return float(x), float(y), float(z)
 
@@ -108,6 +111,13 @@ class PositionController:
         for pid in (self.x, self.y, self.z, self.yaw):
             pid.reset()
         self._last_t = None
+
+    def turn_frame(self, angle: float) -> None:
+        """The pad frame the errors are measured in turned by ``angle`` (an estimator's restart): the x and y
+        integrals — the steady push against the wind — are the same vector in the new frame."""
+        c, s = math.cos(angle), math.sin(angle)
+        ix, iy = self.x.integral, self.y.integral
+        self.x.integral, self.y.integral = c * ix - s * iy, s * ix + c * iy
 
     def update(self, t: float, setpoint: Setpoint, position: np.ndarray, velocity: np.ndarray, yaw: float) -> Move:
         """PCMD toward ``setpoint`` from the estimated pad-frame position/velocity/yaw."""

@@ -42,6 +42,7 @@ class LandingFlight:
         self._log = log
         self.planner: AutonomousLanding | ThesisPlanner | None = None
         self.landing_controller = PositionController(settings.control.autonomous)
+        self._view_frame = "pad"  # the frame the view keeper's steady tilt is in: "pad", or "search" (local)
         landing = settings.landing
         self.view_keeper = ViewKeeper(
             CameraView.of(settings.camera(settings.vision.camera)),
@@ -64,6 +65,12 @@ class LandingFlight:
         self._log.new_planner()
         self.landing_controller.reset()
         self.view_keeper.reset()
+
+    def turn_frame(self, turn: float) -> None:
+        """The pad frame turned by ``turn`` (the EKF restarted): the controller's and the view keeper's pad-frame state with it."""
+        self.landing_controller.turn_frame(turn)
+        if self._view_frame == "pad":
+            self.view_keeper.turn_frame(turn)
 
     @property
     def autonomous(self) -> bool:
@@ -114,12 +121,20 @@ class LandingFlight:
             return None
         sp = guidance.setpoint
         assert sp is not None
-        setpoint = Setpoint(clamp_setpoint(np.array(sp.position), self.settings.control), sp.yaw, sp.velocity)
+        lowest = 0.0 if isinstance(self.planner, AutonomousLanding) and self.planner.committed else None  # down onto the deck
+        setpoint = Setpoint(clamp_setpoint(np.array(sp.position), self.settings.control, lowest), sp.yaw, sp.velocity)
         if flown is None or not self.autonomous:
             return setpoint
-        # The pad never seen (local): nothing to keep in view, the nose stays put.
-        yaw = flown.yaw if guidance.local else self.view_keeper.yaw(t, flown.yaw)
-        return Setpoint(setpoint.position, yaw, setpoint.velocity)
+        # Keep the pad in view: the nose across the steady tilt; searching, the body upwind of where the tilted camera
+        # should look; the tilt bounded by the pad's place in the view (not known in the search's local frame).
+        frame = "search" if guidance.local else "pad"
+        if frame != self._view_frame:
+            self.view_keeper.reset()  # its steady tilt and yaw are in the other frame
+            self._view_frame = frame
+        position = np.array(setpoint.position)
+        if guidance.look:
+            position[:2] += self.view_keeper.look_offset(float(flown.position[2]))
+        return Setpoint(clamp_setpoint(position, self.settings.control, lowest), self.view_keeper.yaw(t, flown.yaw), setpoint.velocity)
 
     def fly(self, t: float, plan: LandingPlan, controller: PositionController) -> tuple[Move | None, str, bool]:
         """The move for ``plan`` (``controller`` flies the thesis planner), why, and whether to send land."""
@@ -137,7 +152,9 @@ class LandingFlight:
         if not self.autonomous:
             return controller.update(t, setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
         move = self.landing_controller.update(t, setpoint, estimate.position, estimate.velocity, estimate.yaw)
-        if not guidance.local:
+        if guidance.local:
+            self.view_keeper.record(t, move, estimate.yaw)
+        else:
             move = self.view_keeper.limit(t, move, estimate.position, estimate.yaw)
         return self._with_climb_feedforward(move, setpoint, estimate), "", False
 

@@ -19,7 +19,7 @@ from drivers.ardrone2.navdata import CtrlState, DroneState, Navdata
 from estimation.baseline import BaselineEstimator
 from estimation.dead_reckoning import DeadReckoning
 from estimation.ekf import PadEkf
-from estimation.frames import rot_z
+from estimation.frames import rot_z, wrap_angle
 from estimation.fused import EstimateSource, FusedEstimate, InertialSample, VisionFix
 from estimation.vision_types import PoseEstimate, VisionResult
 
@@ -45,6 +45,7 @@ class EstimateIntake:
         self.navdata_ignored = 0
         self.vision_rejected = 0
         self._attitudes: deque[tuple[float, float, float]] = deque(maxlen=64)
+        self._frame_turn = 0.0  # the EKF's frame_turn already reported by frame_turn()
 
     def on_navdata(self, nav: Navdata, t: float) -> None:
         """Feed one parsed navdata packet received at ``t``; packets without the demo option only refresh the link."""
@@ -73,8 +74,8 @@ class EstimateIntake:
         self.baseline.on_navdata(sample, standstill=self.landed)
         self._search_dr.update(sample)
 
-    def on_vision(self, result: VisionResult, t: float) -> None:
-        """Feed one vision result that arrived at ``t``.
+    def on_vision(self, result: VisionResult, t: float) -> bool:
+        """Feed one vision result that arrived at ``t``; whether it held a fix for the estimators.
 
         ``result.estimate.timestamp`` is the frame's reception time; the
         configured video latency is subtracted to get the capture time the
@@ -83,16 +84,24 @@ class EstimateIntake:
         self.vision = {name: est for name, est in result.per_method.items() if est is not None}
         estimate = result.estimate
         if estimate is None:
-            return
+            return False
         capture_t = float(estimate.timestamp) - self.settings.ekf.video_latency_s
         try:
             fix = VisionFix(t=capture_t, position=estimate.position, yaw=estimate.yaw, covariance=np.asarray(estimate.covariance, dtype=float)[:4, :4])
         except ValueError:
             self.vision_rejected += 1
-            return
+            return False
         if self.ekf.on_vision(fix):
             self.vision_capture_t = capture_t if self.vision_capture_t is None else max(self.vision_capture_t, capture_t)
         self.baseline.on_vision(fix)
+        return True
+
+    def frame_turn(self) -> float:
+        """How far the EKF turned its pad frame (restarting on vision) since the last call; 0 when it did not."""
+        turn = wrap_angle(self.ekf.frame_turn - self._frame_turn)
+        if turn:
+            self._frame_turn = self.ekf.frame_turn
+        return turn
 
     def attitude_at(self, t: float) -> tuple[float, float] | None:
         """Navdata (roll, pitch) nearest to ``t`` — e.g. an image's capture time, for the vision's tilt compensation."""

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from daemon.control.pid import Move, Setpoint, clamp_setpoint
+from daemon.control.pid import Move, PositionController, Setpoint, clamp_setpoint
 from daemon.control.settings import ControlSettings, SafetySettings
 from daemon.interface import CommandRejected, SetPointOutOfRange
 from estimation.frames import wrap_angle
@@ -78,6 +78,12 @@ class OperatorModes:
         x, y, z, yaw = self._sticks
         moved = np.array(setpoint.position) + np.array([x, y, z]) * c.stick_speed * dt
         return Setpoint(clamp_setpoint(moved, c), wrap_angle(setpoint.yaw + yaw * c.stick_yaw_rate * dt))
+
+    def fly_setpoint(self, t: float, estimate: FusedEstimate | None, setpoint: Setpoint | None, controller: PositionController) -> tuple[Move | None, str]:
+        """SETPOINT: ``controller`` (the thesis') flies to the set-point on the estimate."""
+        if estimate is None or setpoint is None:
+            return None, "set-point: no estimate, hovering"
+        return controller.update(t, setpoint, estimate.position, estimate.velocity, estimate.yaw), ""
 
     def external(self, t: float, estimate: FusedEstimate | None, warnings: list[str]) -> tuple[Move | None, str]:
         """EXTERNAL: track the wished velocity on the estimate, never pushing further out of the set-point box."""

@@ -85,8 +85,8 @@ def test_search_when_pad_not_in_view_then_acquire(settings):
     drone = Fake([0.5, 0.5, 2.0])
     drone.vision = False
     drone.last_fix = -10.0
-    run(planner, drone, 3.0)
-    assert planner.phase is Phase.SEARCH
+    _, g = run(planner, drone, 3.0)
+    assert planner.phase is Phase.SEARCH and g.look  # where the camera should look, not where the body should be
     assert drone.position[2] > 2.5  # climbing to the search height
     drone.vision = True
     run(planner, drone, 1.0, t0=3.0)
@@ -250,16 +250,21 @@ def test_a_committed_descent_lands_when_the_deck_meets_it_and_goes_back_up_when_
     planner = landing_planner(settings)
     drone = Fake([0.0, 0.0, 1.0])
     t, g = run(planner, drone, 30.0, until=lambda p, g: p.committed)
-    t, g = run(planner, drone, s.final_descent_timeout_s + 0.01, t0=t, follow=False)  # the deck sinks as fast as the drone
-    assert not planner.committed and "the deck got away" in planner.transitions[-1].reason
-    assert g.kind is GuidanceKind.SETPOINT and g.setpoint.position[2] == pytest.approx(s.final_height)  # to commit again
+    t_commit = t
+    while planner.committed:  # the deck falls away faster than the committed descent sinks
+        drone.heave_rate = -2.0 * s.final_descent_speed
+        drone.heave += drone.heave_rate * DT
+        g = planner.step(t, drone.estimate(t), LandingInputs())
+        t += DT
+    assert t - t_commit == pytest.approx(s.final_descent_timeout_s, abs=2 * DT)
+    assert "the deck got away" in planner.transitions[-1].reason and g.kind is GuidanceKind.SETPOINT  # back up, to commit again
 
 
 def test_go_around_climbs_a_bounded_height_and_never_down(settings):
     s = settings.landing
     for start_z, expected in ((2.0, 3.0), (s.go_around_max_height - 0.3, s.go_around_max_height), (8.0, 8.0)):
         planner = landing_planner(settings)
-        drone = Fake([3.0, 0.0, start_z], std=1.0)  # too unsure at any of these heights: goes around at once
+        drone = Fake([3.0, 0.0, start_z], std=2.0)  # too unsure at any of these heights: goes around at once
         _, g = run(planner, drone, 0.02, follow=False)  # one tick
         assert planner.phase is Phase.GO_AROUND
         assert g.setpoint.position[2] == pytest.approx(max(expected, s.approach_height))
@@ -291,3 +296,31 @@ def test_operator_abort_is_logged(settings):
     planner.abort(t, "operator abort")
     assert planner.phase is Phase.ABORT and planner.transitions[-1].reason == "operator abort"
     assert planner.step(t + 0.1, drone.estimate(t + 0.1)).kind is GuidanceKind.HOVER
+
+
+def test_a_landing_started_just_after_the_pad_left_the_view_flies_to_it_on_the_estimate(settings):
+    planner = landing_planner(settings)
+    drone = Fake([2.0, 1.0, 6.0], std=0.05, drift=0.0)
+    drone.vision = False
+    drone.last_fix = -0.8  # the wind swung the camera away 0.8 s ago
+    _, g = run(planner, drone, 0.1)
+    assert planner.phase is Phase.HORIZONTAL_APPROACH and "on the estimate" in planner.transitions[-1].reason
+    drone.std = 2.0  # an estimate that has lost the pad for long: search
+    planner = landing_planner(settings)
+    run(planner, drone, 0.1)
+    assert planner.phase is Phase.SEARCH
+
+
+def test_the_committed_descent_waits_centred_at_touchdown_height_before_sinking_onto_the_deck(settings):
+    s = settings.landing
+    planner = landing_planner(settings)
+    drone = Fake([0.0, 0.0, 1.0])
+    t, g = run(planner, drone, 30.0, until=lambda p, g: p.committed)
+    drone.position[:2] = [s.touchdown_radius + 0.01, 0.0]  # a gust: off-centre, though not enough to go back up
+    t, g = run(planner, drone, 1.5, t0=t, follow=False)
+    drone.position[2] = s.touchdown_height  # down at touchdown_height, off-centre: it holds there, not sinking
+    t, g = run(planner, drone, 0.2, t0=t, follow=False)
+    assert g.kind is GuidanceKind.SETPOINT and g.setpoint.position[2] == pytest.approx(s.touchdown_height) and g.setpoint.velocity[2] == 0.0
+    drone.position[:2] = [0.0, 0.0]  # centred again: sinks onto the deck, and lands on contact
+    t, g = run(planner, drone, 2.0, t0=t, until=lambda p, g: g.kind is GuidanceKind.LAND)
+    assert g.kind is GuidanceKind.LAND and "on the deck" in planner.transitions[-1].reason
