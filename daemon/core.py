@@ -256,8 +256,8 @@ class FlightCore:
         elif self.mode is Mode.SETPOINT:
             if self.setpoint is None:
                 self.setpoint = self._hold_here()
-            # Still None (nothing to hold at) with live sticks, this fails the tick: a hover with the error as reason.
-            self.setpoint = self._operator.steered(t, self.setpoint, self._last_tick)  # type: ignore[arg-type]
+            if self.setpoint is not None:  # nothing to hold at yet: the sticks have nothing to move
+                self.setpoint = self._operator.steered(t, self.setpoint, self._last_tick)
             move, why = self._operator.fly_setpoint(t, estimate, self.setpoint, self.controller)
         elif self.mode is Mode.EXTERNAL:
             move, why = self._operator.external(t, estimate, warnings)

@@ -241,3 +241,20 @@ def test_takeoff_after_an_automated_landing_does_not_land_again(settings):
     assert a.takeoff and not a.land
     core.on_navdata(nav(t + 0.5), t + 0.5)
     assert not core.tick(t + 0.5).land
+
+
+def test_setpoint_mode_without_an_estimate_hovers_cleanly_under_live_sticks(settings):
+    core = FlightCore(settings)
+    t = 0.0
+    for _ in range(10):  # navdata only: no pad ever seen, so nothing to hold at
+        core.on_navdata(nav(t), t)
+        t = round(t + 1 / 30, 6)
+    core.set_mode(Mode.SETPOINT, t)
+    assert core.setpoint is None
+    for _ in range(3):  # from the second tick on the sticks would move the (missing) set-point
+        core.on_navdata(nav(t), t)
+        core.manual_sticks(0.0, 0.0, 1.0, 0.0, t)
+        actions = core.tick(t)
+        t = round(t + 1 / 30, 6)
+    assert actions.hover and actions.move is None
+    assert actions.reasons == ("set-point: no estimate, hovering",), actions.reasons  # not a failed tick's error
