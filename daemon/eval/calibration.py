@@ -204,8 +204,8 @@ class _Scores:
 
     def add(self, frame: _Frame, estimate) -> None:  # noqa: ANN001
         self.frames += 1
-        x, y, z, yaw = frame.truth
-        in_band = frame.disc_in_view and BAND_M[0] <= z <= BAND_M[1]
+        x, y, z, yaw = (float(v) for v in frame.truth)
+        in_band = bool(frame.disc_in_view and BAND_M[0] <= z <= BAND_M[1])  # a plain bool: the counts go out as JSON
         self.band_frames += in_band
         if estimate is None:
             return
