@@ -40,6 +40,7 @@ from estimation.features import (
 from estimation.frames import wrap_angle
 from estimation.geometry import PadGeometry
 from estimation.hsv import HsvProfile, HsvRange, colour_window, learn_range, segment, to_hsv
+from estimation.illumination import normalise_brightness
 from estimation.methods import PlanarFeature, arrow_method, corners_method, ellipse_method, thesis_position
 from estimation.pose import (
     PoseSolveError,
@@ -208,6 +209,9 @@ class DefaultPipeline:
         roll, pitch = attitude if attitude is not None else (0.0, 0.0)
         att_sigma = math.radians(prm.attitude_sigma_deg if attitude is not None else prm.free_tilt_sigma_deg)
         profile = self.learned
+        # At dusk the colours are right but too dark for the boxes: the frame is brought to daylight brightness.
+        normalised = normalise_brightness(image_bgr, prm.dim_percentile, prm.dim_below_dn, prm.dim_target_dn, prm.dim_max_gain, prm.dim_noisy_gain)
+        image_bgr = normalised.image_bgr
         # Colour and brightness are only needed where green can be: the relaxed box holds the strict one.
         window = colour_window(image_bgr, _relaxed(profile.green), _WINDOW_MARGIN_PX, _WINDOW_STEP_PX)
         if window is None:
@@ -330,6 +334,10 @@ class DefaultPipeline:
             fused_sim, used = circle_sim, ("ellipse",)
         if fused_sim is None:
             return self._nothing("pad seen but no usable features", per_method)
+        if normalised.noisy and (disc is None or not yaw_observed):
+            # In amplified noise neither half is enough alone: a ragged rim mis-sizes the pad, and the H's
+            # corners without a rim to check them against can fit the model a leg off.
+            return self._nothing("dim frame: needs both the rim and the H or arrow", per_method)
         # Agreement before trust: the whole pad model must be where the pose puts it.
         contrast = part_contrast(gray, fused_sim, roll, pitch, self.camera, self._pad_samples, yaw_observed)
         why = model_disagrees(contrast, prm.agreement_min_contrast, with_h=yaw_observed)

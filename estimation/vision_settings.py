@@ -71,6 +71,11 @@ class DefaultVisionSettings(BaseModel):
     agreement_min_contrast: float = Field(
         gt=0, description="how far the ring and the H must stand out of the green where a pose puts them, in units of the green's spread"
     )
+    dim_percentile: float = Field(gt=0, lt=100, description="percent; the frame's brightness is this percentile of its brightest channel")
+    dim_below_dn: float = Field(gt=0, le=255, description="8-bit DN; a frame whose brightness is below this is dim (daylight frames are left as they are)")
+    dim_target_dn: float = Field(gt=0, le=255, description="8-bit DN; a dim frame is scaled so that its brightness reaches this before segmentation")
+    dim_max_gain: float = Field(ge=1, description="the largest brightness gain a dim frame gets")
+    dim_noisy_gain: float = Field(ge=1, description="above this gain a dim frame is noisy: it is 3×3 box-filtered first (amplified noise scatters a dark pixel's hue) and only a fix with both the rim and the H or arrow is reported")
     adaptive: AdaptiveColourSettings
 
 
