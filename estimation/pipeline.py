@@ -394,9 +394,12 @@ class DefaultPipeline:
         if not judged and yaw_meas is not None and yaw_meas.arrow_zone_used and contrast is not None:
             voted = sim if abs(wrap_angle(yaw_meas.yaw - sim.yaw)) < math.pi / 2 else twin
             in_view = contrast.arrow_in_view if voted is sim else contrast.twin_in_view
+            # Only where the arrow is too small to sample: a resolvable arrow that sampled neither bright nor
+            # green (glare or a shadow across it) leaves the half-turn open, whatever the correlation says.
+            sampled = (contrast.arrow if voted is sim else contrast.twin) is not None
             # With a recent yaw to follow, only a strong vote (margin above 0.25) may turn it by half a turn.
             agrees_with_track = tracked is None or abs(wrap_angle(voted.yaw - tracked)) < math.pi / 2
-            if in_view and yaw_meas.margin > 0.1 and (agrees_with_track or yaw_meas.margin > 0.25):
+            if in_view and not sampled and yaw_meas.margin > 0.1 and (agrees_with_track or yaw_meas.margin > 0.25):
                 return voted, "arrow"
         if tracked is not None:
             return (sim if abs(wrap_angle(sim.yaw - tracked)) < math.pi / 2 else twin), "tracking"
