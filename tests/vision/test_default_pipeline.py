@@ -122,11 +122,12 @@ def test_lighting_change_is_survived_and_learned(render, default_pipeline, setti
     profile = settings.vision.hsv_profiles["sim"]
     # The thesis' fixed box loses most of the disc at this exposure...
     assert (segment(to_hsv(dark), profile.green) > 0).sum() < 2000
-    # ...the default pipeline finds it again and moves its green box towards what it sees.
+    # ...the default pipeline finds it again (the dim frame is brought to daylight brightness first) and
+    # re-learns its green box from what it sees.
     for k in range(5):
         result = default_pipeline.process(dark, attitude, 0.05 * k)
         check(result, 0.0, 0.0, 2.0, 10.0, 0.006, 1.0)
-    assert default_pipeline.learned.green.v[0] < profile.green.v[0]
+    assert default_pipeline.learned.green != profile.green
 
 
 def test_results_pickle_for_the_worker_process(render, default_pipeline):

@@ -1,0 +1,74 @@
+"""Dusk and glare: a dim frame is brought to daylight brightness before segmentation, and what it then
+reports is within its σ; an arrow that samples neither bright nor green never lets a correlation vote
+pick the half-turn."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drivers.simulator.render import CameraEffects, Lighting
+from estimation.agreement import PartContrast
+from estimation.hsv import segment, to_hsv
+from estimation.illumination import bright_level, normalise_brightness
+from estimation.pose import Similarity
+from estimation.yaw import YawMeasurement
+
+
+def _dim(settings):
+    prm = settings.vision.default
+    return lambda image: normalise_brightness(image, prm.dim_percentile, prm.dim_below_dn, prm.dim_target_dn, prm.dim_max_gain, prm.dim_noisy_gain)
+
+
+def test_daylight_frame_is_left_as_it_is(render, settings):
+    image, _ = render(0.0, 0.0, 2.0, seed=1)
+    out = _dim(settings)(image)
+    assert out.gain == 1.0 and not out.noisy and out.image_bgr is image
+
+
+def test_dusk_frame_is_scaled_to_the_target_brightness(render, settings):
+    prm = settings.vision.default
+    image, _ = render(0.0, 0.0, 2.0, seed=2, lighting=Lighting(exposure=0.25, gamma=1.5), effects=CameraEffects(noise_sigma=3.0))
+    assert bright_level(image, prm.dim_percentile) < prm.dim_below_dn
+    out = _dim(settings)(image)
+    assert out.gain > prm.dim_noisy_gain and out.noisy
+    # the gain's rounding and the 3×3 filter move the percentile a little: within 10 %
+    assert bright_level(out.image_bgr, prm.dim_percentile) == pytest.approx(min(prm.dim_target_dn, 255.0), rel=0.1)
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_dusk_dark_pad_is_found_within_its_sigma(render, default_pipeline, settings, seed):
+    lighting = Lighting(exposure=0.25, gamma=1.5)
+    image, attitude = render(0.1, -0.05, 2.0, yaw_deg=25.0, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=3.0))
+    # The configured box alone finds next to nothing of the disc in this light...
+    assert (segment(to_hsv(image), settings.vision.hsv_profiles["sim"].green) > 0).sum() < 200
+    est = default_pipeline.process(image, attitude, 0.0).estimate
+    assert est is not None and est.kind == "pose"
+    err = np.array([est.x - 0.1, est.y + 0.05, est.z - 2.0])
+    assert np.all(np.abs(err) < 3.0 * est.std[:3]), (err, est.std[:3])
+    assert abs(math.degrees(math.remainder(est.yaw - math.radians(25.0), 2 * math.pi))) < 5.0
+
+
+def test_dusk_sea_and_deck_give_nothing(scene, camera, settings, default_pipeline):
+    from estimation.frames import body_to_pad
+
+    lighting = Lighting(exposure=0.25, gamma=1.5)
+    rng = np.random.default_rng(7)
+    deck = scene.deck
+    for xy, z in (((deck.length / 2 + 10.0, 3.0), 4.0), ((-0.3 * deck.length, 0.3 * deck.width), 1.5), ((0.0, settings.pad.disc_radius + 2.5), 1.5)):
+        image = scene.render(camera, np.array([xy[0], xy[1], z]), body_to_pad(0.0, 0.0, 0.3), lighting=lighting, effects=CameraEffects(noise_sigma=3.0), rng=rng)
+        assert default_pipeline.process(image, (0.0, 0.0), 0.0).estimate is None
+
+
+def test_inconclusive_arrow_leaves_the_half_turn_open(default_pipeline):
+    """Glare on the green beside the arrow: its place samples neither bright nor green, so a correlation
+    vote (which glare can tip) must not decide; the same vote decides when the arrow is too small to sample."""
+    sim = Similarity(0.5, 0.3, 0.0, 0.0, np.eye(4) * 1e-6, 1.0)
+    vote = YawMeasurement(0.3, 0.01, 0.8, 0.2, 0.3 + math.pi, True)
+    common = dict(ring=5.0, h=5.0, arrow_in_view=True, twin_in_view=False, green_level=100.0, green_spread=10.0, ring_ratio=0.8, h_ratio=1.0)
+    inconclusive = PartContrast(arrow=0.27, twin=None, **common)  # between "absent" (< 0.16) and "found" (> 0.4)
+    assert default_pipeline._decide_half_turn(sim, inconclusive, vote, 0.0)[1] is None
+    too_small = PartContrast(arrow=None, twin=None, **common)
+    assert default_pipeline._decide_half_turn(sim, too_small, vote, 0.0)[1] == "arrow"
