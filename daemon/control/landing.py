@@ -407,7 +407,11 @@ class AutonomousLanding:
             touching = height is not None and height <= s.touchdown_contact_height
             timed_out = t - self._committed_at >= s.final_descent_timeout_s
             at_floor = estimate is not None and self._touchdown_z <= estimate.deck_heave + s.touchdown_height + 1e-6
-            if height is None or touching or (timed_out and (at_floor or self._sinking)):
+            # Timed out with the set-point at the floor lands as it is only when the drone is down there too: a deck
+            # falling away faster than the drone follows leaves it higher, and the drone's own untrimmed descent from
+            # there drifts off the pad (0.49 m from 0.31 m up in a rough sea): that is the deck getting away.
+            down = height is not None and height <= s.touchdown_height
+            if height is None or touching or (timed_out and (at_floor or self._sinking) and down):
                 self._land_at = t
                 why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + (", on the deck" if touching else ", timed out centring")
                 self.transitions.append(Transition(t, Phase.FINAL.value, Phase.FINAL.value, f"touchdown: land command ({why})"))

@@ -260,6 +260,27 @@ def test_a_committed_descent_lands_when_the_deck_meets_it_and_goes_back_up_when_
     assert "the deck got away" in planner.transitions[-1].reason and g.kind is GuidanceKind.SETPOINT  # back up, to commit again
 
 
+def test_a_committed_descent_timed_out_at_the_floor_lands_only_when_the_drone_is_down_there(settings):
+    s = settings.landing
+    for left_at, lands in ((s.touchdown_height - 0.02, True), (s.touchdown_height + 0.2, False)):
+        planner = landing_planner(settings)
+        drone = Fake([0.0, 0.0, 1.0])
+        t, g = run(planner, drone, 30.0, until=lambda p, g: p.committed)
+        t_commit = t
+        while t - t_commit < s.final_descent_timeout_s - 0.5:  # never centred enough to sink: holds at the floor
+            g = planner.step(t, drone.estimate(t), LandingInputs())
+            drone.position = np.array([s.touchdown_radius + 0.01, 0.0, g.setpoint.position[2]])
+            t += DT
+        assert g.kind is GuidanceKind.SETPOINT and g.setpoint.position[2] == pytest.approx(s.touchdown_height)
+        drone.position[2] = left_at  # down there, or left higher by a deck that fell away faster than it followed
+        t, g = run(planner, drone, 1.0, t0=t, follow=False, until=lambda p, g: not p.committed or g.kind is GuidanceKind.LAND)
+        assert t - t_commit == pytest.approx(s.final_descent_timeout_s, abs=2 * DT)
+        if lands:
+            assert g.kind is GuidanceKind.LAND and "timed out centring" in planner.transitions[-1].reason
+        else:  # the drone's own descent from there would drift off the pad: back up, to commit again
+            assert g.kind is GuidanceKind.SETPOINT and "the deck got away" in planner.transitions[-1].reason
+
+
 def test_go_around_climbs_a_bounded_height_and_never_down(settings):
     s = settings.landing
     for start_z, expected in ((2.0, 3.0), (s.go_around_max_height - 0.3, s.go_around_max_height), (8.0, 8.0)):
