@@ -31,9 +31,17 @@ class Normalised:
 
 
 def bright_level(image_bgr: np.ndarray, percentile: float) -> float:
-    """The ``percentile`` of the per-pixel brightest channel (8-bit DN) over a subsampled frame."""
-    sample = image_bgr[::_SAMPLE_STEP_PX, ::_SAMPLE_STEP_PX].max(axis=2)
-    return float(np.percentile(sample, percentile))
+    """The ``percentile`` of the per-pixel brightest channel (8-bit DN) over a subsampled frame.
+
+    Read off a 256-bin histogram (a tenth of the cost of sorting the samples; it runs on every frame).
+    """
+    h, w = image_bgr.shape[:2]
+    step = _SAMPLE_STEP_PX
+    small = cv2.resize(image_bgr, ((w + step - 1) // step, (h + step - 1) // step), interpolation=cv2.INTER_NEAREST)
+    blue, green, red = cv2.split(small)
+    brightest = cv2.max(cv2.max(blue, green), red)
+    cumulative = np.cumsum(cv2.calcHist([brightest], [0], None, [256], [0, 256]).ravel())
+    return float(np.searchsorted(cumulative, percentile / 100.0 * cumulative[-1]))
 
 
 def normalise_brightness(image_bgr: np.ndarray, percentile: float, below_dn: float, target_dn: float, max_gain: float, noisy_gain: float) -> Normalised:
