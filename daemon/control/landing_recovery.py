@@ -40,7 +40,6 @@ class Recovery:
         self.settings = settings
         self._search_started = 0.0
         self._search_z: float | None = None
-        self._search_centre = np.zeros(2)
         self._go_arounds = 0
         self._go_around_target: tuple[float, float, float] | None = None
         self._fallback_z: float | None = None
@@ -78,9 +77,8 @@ class Recovery:
         # search began when the pad was never seen.
         if height_over_mean(reference) < self._search_z - 0.3:
             landing.spiral.restart(t)
-        dx, dy = landing.spiral.offset(t)
-        centre = np.zeros(2) if local else self._search_centre
-        return landing.setpoints.to((float(centre[0]) + dx, float(centre[1]) + dy, self._search_z), local=local, look=True)
+        dx, dy = landing.spiral.offset(t)  # about the origin of the frame searched in: the pad's, or the search's start
+        return landing.setpoints.to((dx, dy, self._search_z), local=local, look=True)
 
     def begin_go_around(self, t: float, estimate: FusedEstimate | None, reason: str) -> Guidance:
         """Climb out of an unsafe approach (FALLBACK once the go-arounds are used up)."""
@@ -102,7 +100,6 @@ class Recovery:
             if self._acquired(estimate, approach=True):
                 landing.approach.begin(t, estimate, "climbed out and the pad is in view")
                 return landing.run(t, estimate, inputs)
-            self._search_centre = np.zeros(2)
             return landing.switch(t, Phase.SEARCH, "climbed out without the pad in view", estimate, inputs)
         if t - landing.entered_at > s.go_around_timeout_s:
             return landing.switch(t, Phase.FALLBACK, f"go-around climb did not complete in {s.go_around_timeout_s:.0f} s", estimate, inputs)
