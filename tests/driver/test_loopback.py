@@ -92,11 +92,16 @@ async def test_keepalive_keeps_the_loops_pace_and_sequence_numbers_increase(driv
     async with FakeDrone() as peer, Drone(driver_settings, host="127.0.0.1", ports=peer.ports) as drone, \
             Metronome(period) as pace, Metronome(0.005) as fine:
         drone.move(0.2, -0.3, 0.4, -0.5)
+        # Datagrams from this number on were sent after the move. The peer's receive time cannot tell: one sent
+        # before the move, as a hover, may be read after `start` when the loop is busy.
+        moved_from = drone.stats.datagrams_sent
         start = time.perf_counter()
         for _ in range(50):  # keep renewing the set-point like a 10 Hz controller would
             await asyncio.sleep(0.1)
             drone.move(0.2, -0.3, 0.4, -0.5)
         end = time.perf_counter()
+        moved_upto = drone.stats.datagrams_sent
+        moved = await peer.datagrams(moved_from, moved_upto)
     refs = [t for t, c in peer.commands() if isinstance(c, at.Ref) and start <= t <= end]
     assert end - start >= 5.0
     # Absolute-time ticks never fall behind a naive sleep loop of the same period; each window edge may cut one tick.
@@ -111,9 +116,12 @@ async def test_keepalive_keeps_the_loops_pace_and_sequence_numbers_increase(driv
     sequences = [at.sequence_of(c) for _, c in peer.commands()]
     assert None not in sequences
     assert all(b > a for a, b in zip(sequences, sequences[1:])) and sequences[0] == 1
-    pcmds = [c for t, c in peer.commands() if isinstance(c, at.Pcmd) and start <= t <= end]
-    assert pcmds and all(not c.hover for c in pcmds)
-    flu = at.flu_from_pcmd(pcmds[-1].roll, pcmds[-1].pitch, pcmds[-1].gaz, pcmds[-1].yaw)
+    pcmds = [c for c in moved if isinstance(c, at.Pcmd)]
+    # A set-point renewed every 0.1 s never decays to hover, unless the loop itself stalled for the whole
+    # command timeout: then hovering is the driver doing its job.
+    assert pcmds and (all(not c.hover for c in pcmds) or fine.stall_s >= driver_settings.command_timeout_s - 0.1), fine.stall_s
+    last = [c for c in pcmds if not c.hover][-1]
+    flu = at.flu_from_pcmd(last.roll, last.pitch, last.gaz, last.yaw)
     assert flu == pytest.approx((0.2, -0.3, 0.4, -0.5))
 
 
