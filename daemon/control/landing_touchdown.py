@@ -36,10 +36,18 @@ class Touchdown:
         self._land_at: float | None = None  # when the land command went out
         self._touchdown_z = 0.0
         self._sinking = False  # the committed descent's last centimetres: centred at touchdown_height, sinking to contact
+        self._recentres = 0  # re-centres so far in this landing: each widens the limit (gusts push every descent alike)
 
     @property
     def committed(self) -> bool:
         return self._committed_at is not None
+
+    @property
+    def recentre_limit(self) -> float:
+        """How far off-centre the committed descent may drift before it goes back up: ``recentre_radius``,
+        widened by ``recentre_radius_growth`` per re-centre so far, to ``recentre_radius_max`` at most."""
+        s = self.settings
+        return min(s.recentre_radius + s.recentre_radius_growth * self._recentres, s.recentre_radius_max)
 
     def on_enter(self, t: float, phase: Phase) -> None:
         if phase is Phase.FINAL:
@@ -92,7 +100,7 @@ class Touchdown:
         the calm moment the commit was timed for); at ``touchdown_height`` it
         holds until centred within ``touchdown_radius`` and still, then sinks
         onto the deck on the PID and sends land on contact (after the timeout
-        it lands as it is). Drifting beyond ``recentre_radius`` while still
+        it lands as it is). Drifting beyond the re-centre limit while still
         above the touchdown height, or not being down by the timeout,
         un-commits: back up to the final height to commit again.
         """
@@ -124,8 +132,10 @@ class Touchdown:
             assert estimate is not None and offset is not None and speed is not None
             if timed_out:
                 return self._uncommit(t, estimate, f"not down {s.final_descent_timeout_s:.0f} s after the commit (at {height:.2f} m): the deck got away")
-            if offset > s.recentre_radius and not self._sinking:
-                return self._uncommit(t, estimate, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m")
+            limit = self.recentre_limit
+            if offset > limit and not self._sinking:
+                self._recentres += 1
+                return self._uncommit(t, estimate, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m (limit {limit:.2f} m, now {self.recentre_limit:.2f} m)")
             self._sinking = self._sinking or (at_floor and offset <= s.touchdown_radius and speed <= s.final_max_speed)
             dt = 0.0 if landing.last_tick is None else max(0.0, min(t - landing.last_tick, 0.2))
             # The floor over the deck as it is now: touchdown_height, or (sinking) a little into the deck.

@@ -98,6 +98,8 @@ class LandingSettings(BaseModel):
     touchdown_radius: float = Field(gt=0, description="m; ...once centred within this and still (else it holds there until the timeout)")
     touchdown_contact_height: float = Field(gt=0, description="m; at or below this the deck is against the drone: land at once")
     recentre_radius: float = Field(gt=0, description="m; off-centre beyond this during the committed descent, still above touchdown_height → back to final_height to commit again")
+    recentre_radius_growth: float = Field(ge=0, description="m the re-centre limit widens after each re-centre of one landing (gusts would otherwise cycle for ever)")
+    recentre_radius_max: float = Field(gt=0, description="m; the re-centre limit widens no further than this")
     landed_confirm_s: float = Field(gt=0, description="s after the land command before LANDED is declared without navdata saying so")
     max_horizontal_std: float = Field(gt=0, description="m; estimate std beyond this at the pad → GO_AROUND (a lost pad is ridden out on the prediction until then)")
     max_horizontal_std_per_m: float = Field(ge=0, description="m of extra tolerated std per metre of height")
@@ -118,6 +120,12 @@ class LandingSettings(BaseModel):
     view_tilt_time_s: float = Field(gt=0, description="s, time constant of the steady tilt (the wind's) the nose is turned across")
     view_yaw_min_tilt_deg: float = Field(ge=0, description="a steady tilt below this leaves the nose where it is")
     view_yaw_rate_deg_s: float = Field(gt=0, description="the nose turns across the steady tilt at most this fast")
+
+    @model_validator(mode="after")
+    def _recentre_widens(self) -> "LandingSettings":
+        if self.recentre_radius_max < self.recentre_radius:
+            raise ValueError("recentre_radius_max must be at least recentre_radius")
+        return self
 
 
 class SafetySettings(BaseModel):

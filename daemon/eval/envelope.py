@@ -10,7 +10,8 @@ result, and ``--cells NAME --seed S`` replays one run exactly.
 
 Per cell: on the pad, touchdown error median / p95 / max, time to land,
 go-arounds, runs that left the ship (ended in the sea, off the deck, or more
-than ``LEFT_SHIP_MARGIN_M`` farther from the pad than they started), and
+than ``LEFT_SHIP_MARGIN_M`` farther from the pad than they started), runs
+that strayed (went that much farther at some moment, wherever they ended), and
 the failures with their seeds and last transitions. Cells the drone cannot
 fly (:func:`~daemon.eval.envelope_spec.physical_limits`) are listed with
 the reason and run only when asked for (``--outside`` or by exact name),
@@ -70,7 +71,7 @@ def crashed(cell: str, seed: int, parameters: dict[str, float], error: Exception
     return {
         "cell": cell, "seed": seed, "on_pad": False, "landed": False, "crashed": True,
         "outcome": f"crashed: {type(error).__name__}: {error}{where}",
-        "surface": None, "touchdown_error_m": None, "time_s": None, "go_arounds": 0, "left_ship": None,
+        "surface": None, "touchdown_error_m": None, "time_s": None, "go_arounds": 0, "left_ship": None, "strayed": False,
         "never_landed": False, "battery_forced": False, "final_phase": None, "parameters": parameters, "last_transitions": [],
     }
 
@@ -83,8 +84,10 @@ def score(result: RunResult, cell: str, parameters: dict[str, float], settings: 
         left_ship = "ended in the sea"
     elif result.end_surface == "sea":
         left_ship = "ended off the deck, over the sea"
-    elif result.max_offset_m > result.start_offset_m + LEFT_SHIP_MARGIN_M:
-        left_ship = f"went {result.max_offset_m:.1f} m from the pad, having started {result.start_offset_m:.1f} m from it"
+    elif result.end_offset_m > result.start_offset_m + LEFT_SHIP_MARGIN_M:
+        left_ship = f"ended {result.end_offset_m:.1f} m from the pad, having started {result.start_offset_m:.1f} m from it"
+    # Stray: out beyond the margin at some moment, whether or not it came back (a swing in a gust, a wide search).
+    strayed = result.max_offset_m > result.start_offset_m + LEFT_SHIP_MARGIN_M
     battery = any("battery" in tr["reason"] for tr in result.transitions)
     if result.on_pad:
         outcome = "on the pad"
@@ -103,11 +106,13 @@ def score(result: RunResult, cell: str, parameters: dict[str, float], settings: 
         "time_s": result.time_s,
         "go_arounds": go_arounds,
         "left_ship": left_ship,
+        "strayed": strayed,
         "never_landed": not result.landed,
         "battery_forced": battery,
         "final_phase": result.final_phase,
         "max_offset_m": round(result.max_offset_m, 4),
         "start_offset_m": round(result.start_offset_m, 4),
+        "end_offset_m": round(result.end_offset_m, 4),
         "estimate_error_m": result.estimate_error_m,
         "battery_percent": round(result.battery_percent, 2),
         "vision_frames": result.vision_frames,
@@ -212,10 +217,10 @@ def _cell_report(cell: Cell, runs: list[dict], reasons: list[str]) -> dict:
     times = [r["time_s"] for r in runs if r["landed"]]
     on_pad = sum(r["on_pad"] for r in runs)
     failures = [
-        {k: r[k] for k in ("seed", "outcome", "touchdown_error_m", "surface", "final_phase", "left_ship", "go_arounds", "parameters", "last_transitions")}
+        {k: r[k] for k in ("seed", "outcome", "touchdown_error_m", "surface", "final_phase", "left_ship", "go_arounds", "parameters", "strayed", "last_transitions")}
         | {"replay": f"helideck eval envelope --cells {cell.name} --seed {r['seed']}"}
         for r in runs
-        if not r["on_pad"] or r["left_ship"]
+        if not r["on_pad"] or r["left_ship"] or r["strayed"]
     ]
     return {
         "name": cell.name,
@@ -229,6 +234,7 @@ def _cell_report(cell: Cell, runs: list[dict], reasons: list[str]) -> dict:
         "median_time_s": statistics.median(times) if times else None,
         "go_arounds": sum(r["go_arounds"] for r in runs),
         "left_ship": sum(1 for r in runs if r["left_ship"]),
+        "strayed": sum(r["strayed"] for r in runs),
         "never_landed": sum(r["never_landed"] for r in runs),
         "battery_forced": sum(r["battery_forced"] for r in runs),
         "crashed": sum(r["crashed"] for r in runs),
@@ -255,6 +261,7 @@ def summarise(cells: list[dict], outside: bool = False) -> dict:
         "median_error_m": statistics.median(errors) if errors else None,
         "worst_cell_median_error_m": max((c["median_error_m"] for c in chosen if c["median_error_m"] is not None), default=None),
         "left_ship": sum(1 for r in runs if r["left_ship"]),
+        "strayed": sum(r["strayed"] for r in runs),
         "hovered_until_battery_empty": sum(1 for r in runs if r["never_landed"] or r["battery_forced"]),
         "go_arounds": sum(r["go_arounds"] for r in runs),
         "crashed": sum(r["crashed"] for r in runs),
@@ -296,8 +303,8 @@ def markdown(result: dict) -> str:
         lines += [
             "",
             f"**{title}**: {s['cells']} cells, {s['runs']} runs, {s['on_pad']} on the pad ({s['on_pad_percent']:.1f} %, worst cell {s['worst_cell_on_pad_percent']:.0f} %), "
-            f"median error {_cm(s['median_error_m'])} cm (worst cell {_cm(s['worst_cell_median_error_m'])} cm), left the ship {s['left_ship']}, "
-            f"hovered until the battery emptied {s['hovered_until_battery_empty']}, go-arounds {s['go_arounds']}.",
+            f"median error {_cm(s['median_error_m'])} cm (worst cell {_cm(s['worst_cell_median_error_m'])} cm), left the ship {s['left_ship']} "
+            f"(strayed more than {LEFT_SHIP_MARGIN_M:g} m farther out at some moment {s['strayed']}), hovered until the battery emptied {s['hovered_until_battery_empty']}, go-arounds {s['go_arounds']}.",
         ]
     outside = [c for c in result["cells"] if c["outside_envelope"]]
     if outside:
@@ -309,7 +316,7 @@ def markdown(result: dict) -> str:
         for c in failing:
             for f in c["failures"]:
                 path = " → ".join(f"{tr['to']} ({tr['reason']})" for tr in f["last_transitions"][-4:])
-                extra = f"; left the ship: {f['left_ship']}" if f["left_ship"] else ""
+                extra = f"; left the ship: {f['left_ship']}" if f["left_ship"] else ("; strayed out and came back" if f["strayed"] else "")
                 lines.append(f"- `{c['name']}` seed {f['seed']}: {f['outcome']}{extra}. Last: {path}")
     return "\n".join(lines) + "\n"
 

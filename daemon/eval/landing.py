@@ -60,6 +60,7 @@ class RunResult:
     wall_s: float = 0.0
     max_offset_m: float = 0.0  # largest horizontal distance of the body from the pad centre after the landing started (truth, scoring only)
     start_offset_m: float = 0.0  # horizontal distance of the body from the pad centre when the landing started (truth)
+    end_offset_m: float = 0.0  # horizontal distance of the body from the pad centre when the run ended (truth)
     end_surface: str = "deck"  # what was below the body when the run ended: "deck" or "sea"
     battery_percent: float = 100.0  # at the end of the run
 
@@ -227,6 +228,7 @@ def run_once(settings: Settings, scenario: Scenario, seed: int, planner: str = "
     result.vision_frames, result.vision_fixes = frames, fixes
     result.max_offset_m = max_offset
     result.start_offset_m = start_offset
+    result.end_offset_m = float(math.hypot(*sim.deck.to_pad(sim.state.position)[:2]))
     result.end_surface = sim.flight.surface_below(sim.state.position, sim.deck).kind
     result.battery_percent = float(sim.state.battery_percent)
     result.wall_s = time.perf_counter() - wall

@@ -127,3 +127,30 @@ def test_an_unreachable_scheduler_is_one_line_error(capsys):
         assert main(["eval", "envelope", "--cells", CELL, "--scheduler", f"tcp://127.0.0.1:{port}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith(f"helideck: error: cannot reach the Dask scheduler at tcp://127.0.0.1:{port}")
+
+
+def _ended(on_pad: bool, surface: str | None, end_surface: str, start: float, furthest: float, end: float):
+    from daemon.eval.landing import RunResult
+
+    result = RunResult(7, 0.0, surface is not None, on_pad, end if surface else None, 30.0 if surface else None, surface, None, "LANDED" if surface else "FALLBACK")
+    result.start_offset_m, result.max_offset_m, result.end_offset_m, result.end_surface = start, furthest, end, end_surface
+    return result
+
+
+@pytest.mark.parametrize(
+    ("run", "left", "strayed"),
+    [
+        (_ended(True, "deck", "deck", 1.0, 4.5, 0.05), None, True),  # swung out in a gust, landed on the pad: strayed, not lost
+        (_ended(False, None, "deck", 1.0, 4.5, 4.5), "ended 4.5 m from the pad", True),  # time up hovering 4.5 m out
+        (_ended(False, "sea", "sea", 1.0, 2.0, 2.0), "ended in the sea", False),
+        (_ended(False, None, "sea", 1.0, 2.0, 2.0), "ended off the deck", False),
+        (_ended(True, "deck", "deck", 1.0, 3.9, 0.02), None, False),  # within the 3 m margin all along
+    ],
+)
+def test_left_ship_is_where_a_run_ended_and_strayed_where_it_went(run, left, strayed):
+    from daemon.eval.envelope import score
+    from tests.conftest import shipped_settings
+
+    line = score(run, "cell", {}, shipped_settings())
+    assert (line["left_ship"] is None) == (left is None) and (left is None or line["left_ship"].startswith(left))
+    assert line["strayed"] is strayed

@@ -237,6 +237,29 @@ def test_a_committed_descent_that_drifts_off_centre_goes_back_up_to_centre_again
     assert g.kind is GuidanceKind.LAND and math.hypot(*drone.position[:2]) < settings.landing.final_radius
 
 
+def test_each_re_centre_widens_the_limit_so_gusts_cannot_cycle_the_descent_for_ever(settings):
+    s = settings.landing
+    planner = landing_planner(settings)
+    drone = Fake([0.0, 0.0, 1.0])
+    drift = s.recentre_radius + s.recentre_radius_growth / 2  # every gust pushes this far: beyond the first limit only
+    t, g = run(planner, drone, 30.0, until=lambda p, g: p.committed)
+    drone.position[:2] = [drift, 0.0]
+    t, g = run(planner, drone, 0.1, t0=t, follow=False)
+    assert not planner.committed and "re-centring" in planner.transitions[-1].reason
+    t, g = run(planner, drone, 30.0, t0=t, until=lambda p, g: p.committed)
+    drone.position[:2] = [drift, 0.0]  # the same gust again: within the widened limit, the descent goes on
+    t, g = run(planner, drone, 0.1, t0=t, follow=False)
+    assert planner.committed
+    limits = [planner.touchdown.recentre_limit]
+    while len(limits) < 10:  # ever stronger gusts: each goes just past the limit, which stops at recentre_radius_max
+        drone.position[:2] = [limits[-1] + 0.005, 0.0]
+        t, g = run(planner, drone, 0.1, t0=t, follow=False)
+        assert not planner.committed
+        t, g = run(planner, drone, 30.0, t0=t, until=lambda p, g: p.committed)
+        limits.append(planner.touchdown.recentre_limit)
+    assert limits == sorted(limits) and limits[-1] == pytest.approx(s.recentre_radius_max) and limits[0] < limits[-1]
+
+
 def test_a_committed_descent_lands_when_the_deck_meets_it_and_goes_back_up_when_the_deck_gets_away(settings):
     s = settings.landing
     planner = landing_planner(settings)
