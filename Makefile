@@ -20,7 +20,7 @@ run: $(STAMP)
 test: $(STAMP) chromium
 	$(PY) -m pytest
 
-## The whole suite beside two CPU-bound processes, then the realtime subset 10 times in a row (no reruns)
+## The whole suite twice beside two CPU-bound processes, then the realtime subset 10 times in a row (no reruns)
 test-stress: $(STAMP) chromium
 	$(PY) -m tests.stress
 

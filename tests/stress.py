@@ -1,14 +1,14 @@
 """``make test-stress``: the suite beside CPU-bound processes, then the ``realtime`` subset many times in a row.
 
 A test that passes only on an idle machine fails in CI the day something
-else runs beside it. This runs the whole suite while ``--hogs`` busy loops
-(``while True: pass``, one process each) compete for the cores, then the
+else runs beside it. This runs the whole suite (``--suite-runs`` times) while
+``--hogs`` busy loops (``while True: pass``, one process each) compete for the cores, then the
 timing-sensitive subset (``-m realtime``) ``--realtime-runs`` times in a
 row with the hogs still running, and prints each run's counts and wall
 time. No reruns: every run counts, and the exit status is non-zero when
 any run failed.
 
-    python -m tests.stress [--hogs 2] [--realtime-runs 10] [--skip-suite] [-- PYTEST_ARGS...]
+    python -m tests.stress [--hogs 2] [--suite-runs 2] [--realtime-runs 10] [--skip-suite] [-- PYTEST_ARGS...]
 """
 
 from __future__ import annotations
@@ -73,17 +73,18 @@ def run_pytest(name: str, args: list[str]) -> Run:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tests.stress", description=__doc__.split("\n\n")[0])
     parser.add_argument("--hogs", type=int, default=2, help="CPU-bound processes beside the tests (default 2)")
+    parser.add_argument("--suite-runs", type=int, default=2, help="runs of the whole suite in a row (default 2)")
     parser.add_argument("--realtime-runs", type=int, default=10, help="runs of the realtime subset in a row (default 10)")
     parser.add_argument("--skip-suite", action="store_true", help="only the realtime runs")
     parser.add_argument("pytest_args", nargs="*", help="passed to every pytest run (after --)")
     options = parser.parse_args(argv)
-    if options.hogs < 0 or options.realtime_runs < 0:
-        parser.error("--hogs and --realtime-runs must be >= 0")
+    if min(options.hogs, options.suite_runs, options.realtime_runs) < 0:
+        parser.error("--hogs, --suite-runs and --realtime-runs must be >= 0")
     runs: list[Run] = []
     started = time.monotonic()
     with cpu_hogs(options.hogs):
-        if not options.skip_suite:
-            runs.append(run_pytest(f"whole suite beside {options.hogs} CPU hogs", options.pytest_args))
+        for index in range(0 if options.skip_suite else options.suite_runs):
+            runs.append(run_pytest(f"whole suite, run {index + 1}/{options.suite_runs}, beside {options.hogs} CPU hogs", options.pytest_args))
         for index in range(options.realtime_runs):
             runs.append(run_pytest(f"realtime subset, run {index + 1}/{options.realtime_runs}, beside {options.hogs} CPU hogs", ["-m", "realtime", *options.pytest_args]))
     print(f"\n=== test-stress: {sum(r.returncode == 0 for r in runs)}/{len(runs)} runs passed in {time.monotonic() - started:.0f} s")
