@@ -71,7 +71,7 @@ async def test_stalled_clients_do_not_hold_up_the_loop_or_a_healthy_viewer():
     window_s = 3.0
     try:
         await _wait_until_serving(port)
-        async with Metronome(0.005) as beat:
+        async with Metronome(0.005, whole_process=True) as beat:  # the console's worker threads share the GIL
             stalled += [stalled_mjpeg_client(port) for _ in range(3)] + [stalled_websocket_client(port) for _ in range(3)]
             made = camera.made
             frames = await count_mjpeg_frames(port, window_s)

@@ -24,12 +24,13 @@ pytestmark = [pytest.mark.realtime, pytest.mark.slow, pytest.mark.timeout(180)]
 
 async def test_stalled_console_clients_do_not_hold_up_the_control_loop(settings):
     spans: list[tuple[float, float, float]] = []
-    async with Metronome(0.005) as beat:
+    async with Metronome(0.005, whole_process=True) as beat:  # the daemon's decoder thread shares the GIL
         figures = await measure_console(settings, windows=3, window_s=2.5, requests=100, config_path=str(REPO / "config.toml"), on_windows=spans.extend)
     own = max(beat.own_stall_between(stalled, end) for _, stalled, end in spans)
     print("\n", figures, f"\nloop's own stall in the stalled windows: {own * 1000:.0f} ms (late by up to {max(beat.stall_between(s, e) for _, s, e in spans) * 1000:.0f} ms)")
     # A send that blocked on a stalled socket would hold the loop for [web] send_timeout_s; 100 ms of the loop's own
-    # stall (waiting for a core excluded) leaves room for a busy machine's slower callbacks.
+    # stall (waiting for a core excluded, its own or that of a thread holding the GIL) leaves room for a busy
+    # machine's slower callbacks.
     assert own < min(0.1, settings.web.send_timeout_s), f"the loop held itself up for {own * 1000:.0f} ms while clients stalled"
     # The control loop's absolute schedule gives as many ticks with stalled clients as without (windows alternate,
     # so other processes' load falls on both kinds alike): a quarter less would be over half a second of lost ticks.
