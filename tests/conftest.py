@@ -7,9 +7,16 @@ from pathlib import Path
 from typing import TypeVar
 
 import pytest
+from hypothesis import settings as hypothesis_settings
 from pydantic import BaseModel
 
 from daemon.settings import Settings, load_settings
+
+# Property tests draw the same examples on every run and have no per-example deadline, so one fails on every machine
+# or on none, never by chance or load (speed is the benchmarks' job). HYPOTHESIS_PROFILE=explore draws new examples.
+hypothesis_settings.register_profile("repeatable", derandomize=True, database=None, deadline=None)
+hypothesis_settings.register_profile("explore", deadline=None)
+hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 REPO = Path(__file__).resolve().parent.parent
 # ../shared beside the checkout (as CI lays it); HELIDECK_SHARED overrides.

@@ -61,7 +61,8 @@ def test_from_flu_inverts_to_flu(roll, pitch, yaw, vx, vy, vz, altitude):
     assert math.isclose(back.roll, roll, abs_tol=1e-9) and math.isclose(back.pitch, pitch, abs_tol=1e-9)
     assert math.isclose(math.remainder(back.yaw - yaw, 2 * math.pi), 0, abs_tol=1e-9)
     assert (back.vx, back.vy, back.vz) == (vx, vy, vz) or np.allclose([back.vx, back.vy, back.vz], [vx, vy, vz])
-    assert abs(back.altitude - altitude) <= 0.0005
+    # Whole millimetres on the wire: back within half a millimetre (plus the float rounding of that half: 0.0625 → 0.062).
+    assert abs(back.altitude - altitude) <= 0.0005 + 1e-12
 
 
 def test_demo_from_flu_states():
