@@ -44,8 +44,13 @@ def bright_level(image_bgr: np.ndarray, percentile: float) -> float:
     return float(np.searchsorted(cumulative, percentile / 100.0 * cumulative[-1]))
 
 
-def normalise_brightness(image_bgr: np.ndarray, percentile: float, below_dn: float, target_dn: float, max_gain: float, noisy_gain: float) -> Normalised:
+def normalise_brightness(image_bgr: np.ndarray, percentile: float, below_dn: float, target_dn: float, max_gain: float, noisy_gain: float, fade: float = 0.0) -> Normalised:
     """Scale a frame whose ``percentile`` brightness is under ``below_dn`` so that it reaches ``target_dn`` (gain at most ``max_gain``).
+
+    The gain fades in over the band ``fade × below_dn`` under the threshold (log-linear, from 1 at
+    ``below_dn`` to the full gain at its bottom), so a frame's gain is a continuous function of its
+    brightness: with a step, the same dusk scene jumped between gain 1 and 2.3 as the H grew in the view,
+    and colours learnt on one side of the step missed the pad on the other.
 
     Above ``noisy_gain`` the frame is box-filtered (3×3) before the gain: amplified sensor noise would
     otherwise scatter a dark pixel's hue, and (tried) locating edges on the unfiltered frame instead
@@ -55,6 +60,9 @@ def normalise_brightness(image_bgr: np.ndarray, percentile: float, below_dn: flo
     gain = min(max_gain, target_dn / max(level, 1.0))
     if level >= below_dn or gain <= 1.0:
         return Normalised(image_bgr, 1.0, False)
+    if fade > 0.0:
+        weight = min(1.0, (below_dn - level) / (fade * below_dn))
+        gain = gain**weight
     noisy = gain > noisy_gain
     source = cv2.blur(image_bgr, (3, 3)) if noisy else image_bgr
     return Normalised(cv2.convertScaleAbs(source, alpha=gain), gain, noisy)

@@ -210,17 +210,18 @@ class DefaultPipeline:
         att_sigma = math.radians(prm.attitude_sigma_deg if attitude is not None else prm.free_tilt_sigma_deg)
         profile = self.learned
         # At dusk the colours are right but too dark for the boxes: the frame is brought to daylight brightness.
-        normalised = normalise_brightness(image_bgr, prm.dim_percentile, prm.dim_below_dn, prm.dim_target_dn, prm.dim_max_gain, prm.dim_noisy_gain)
+        normalised = normalise_brightness(image_bgr, prm.dim_percentile, prm.dim_below_dn, prm.dim_target_dn, prm.dim_max_gain, prm.dim_noisy_gain, prm.dim_fade)
         image_bgr = normalised.image_bgr
         # Colour and brightness are only needed where green can be: the relaxed box holds the strict one.
-        window = colour_window(image_bgr, _relaxed(profile.green), _WINDOW_MARGIN_PX, _WINDOW_STEP_PX)
+        second_look = _second_look(profile.green, self.profile.green)
+        window = colour_window(image_bgr, second_look, _WINDOW_MARGIN_PX, _WINDOW_STEP_PX)
         if window is None:
             return self._nothing("no green disc in view")
         hsv = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2HSV)
         gray = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2GRAY)
         disc = None
         strict_green = None
-        for colour in (profile.green, _relaxed(profile.green)):
+        for colour in (profile.green, second_look):
             green = _segment_in_window(hsv, window, colour)
             if strict_green is None:
                 strict_green = green
@@ -395,11 +396,12 @@ class DefaultPipeline:
             voted = sim if abs(wrap_angle(yaw_meas.yaw - sim.yaw)) < math.pi / 2 else twin
             in_view = contrast.arrow_in_view if voted is sim else contrast.twin_in_view
             # Only where the arrow is too small to sample: a resolvable arrow that sampled neither bright nor
-            # green (glare or a shadow across it) leaves the half-turn open, whatever the correlation says.
+            # green (glare or a shadow across it) leaves the half-turn open, whatever the correlation says;
+            # a close vote too (a shadow edge across the disc tips it: every wrong half-turn seen had a margin ≤ 0.22).
             sampled = (contrast.arrow if voted is sim else contrast.twin) is not None
             # With a recent yaw to follow, only a strong vote (margin above 0.25) may turn it by half a turn.
             agrees_with_track = tracked is None or abs(wrap_angle(voted.yaw - tracked)) < math.pi / 2
-            if in_view and not sampled and yaw_meas.margin > 0.1 and (agrees_with_track or yaw_meas.margin > 0.25):
+            if in_view and not sampled and yaw_meas.margin > self.params.half_turn_vote_margin and (agrees_with_track or yaw_meas.margin > 0.25):
                 return voted, "arrow"
         if tracked is not None:
             return (sim if abs(wrap_angle(sim.yaw - tracked)) < math.pi / 2 else twin), "tracking"
@@ -415,7 +417,7 @@ class DefaultPipeline:
         bias = self.params.edge_bias_px
         radius_px = sim.scale * self.pad.disc_radius * self.focal
         cov = sim.covariance.copy()
-        cov[0, 0] += (sim.scale * bias / max(radius_px, 1e-9)) ** 2
+        cov[0, 0] += (sim.scale * bias / max(radius_px, 1e-9)) ** 2 + (sim.scale * self.params.scale_sigma_rel) ** 2
         arm_px = sim.scale * self._h_arm * self.focal  # the H's corners are what turn the pattern when there are any
         if cov[1, 1] < 1.0:  # a yaw that was measured (an unknown one already spans the circle)
             cov[1, 1] += (bias / max(arm_px, 1e-9)) ** 2
@@ -545,6 +547,10 @@ class DefaultPipeline:
         if rms_px > 1.0 or not (0.02 < params[0] < 20.0):
             return None
         region = hull_mask(contour, (h, w))
+        border_w = to_level_plane(contour[~keep].astype(np.float64), self.camera, roll, pitch)
+        border_w = border_w[np.isfinite(border_w).all(axis=1)]
+        if border_inside(border_w, params, self.pad.disc_radius, prm.edge_outlier_px / self.focal) < prm.min_border_inside:
+            return None  # the green meets the border outside the circle: fitted to a sliver, which fits circles of many sizes
         return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
 
     def _luma_refit(self, gray, box, edge_px, edge_w, params, roll, pitch):
@@ -590,9 +596,13 @@ class DefaultPipeline:
         jac = np.column_stack((-np.full(len(d), r), -d[:, 0] / dist, -d[:, 1] / dist))
         sigma = max(self.params.edge_sigma_px, disc.rms_px) / self.focal
         try:
-            c3 = np.linalg.inv(jac.T @ jac) * sigma**2
+            inv = np.linalg.inv(jac.T @ jac)
         except np.linalg.LinAlgError:
+            inv = None
+        if inv is None:
             c3 = np.eye(3)
+        else:
+            c3 = inv * sigma**2 + _arc_bias_covariance(inv @ jac.T, d, self.params.edge_bias_px / self.focal)
         cov = np.zeros((4, 4))
         idx = [0, 2, 3]
         cov[np.ix_(idx, idx)] = c3
@@ -716,6 +726,48 @@ def _sample_bgr(image_bgr: np.ndarray, points: np.ndarray) -> np.ndarray:
 def _relaxed(colour: HsvRange) -> HsvRange:
     """The same hue, with saturation and value opened wide: a second look after a lighting change."""
     return HsvRange(h=colour.h, s=(max(0.0, colour.s[0] - 45.0), 100.0), v=(max(0.0, colour.v[0] - 12.0), min(100.0, colour.v[1] + 30.0)))
+
+
+def _arc_bias_covariance(solve: np.ndarray, d: np.ndarray, bias: float) -> np.ndarray:
+    """(s, tx, ty) covariance from rim errors that bend along the arc rather than average out.
+
+    A blur or compression bias of ``bias`` that tilts or bows along the visible arc (first and second
+    Legendre modes in the arc's angle) moves a short arc's fitted circle far more than independent noise
+    does: a sliver of rim fits circles of many sizes. ``solve`` maps radial residuals to the parameters
+    (Gauss–Newton), ``d`` is each rim point's offset from the centre. The common radial shift (the zeroth
+    mode) is ``_with_systematic``'s.
+    """
+    angles = np.sort(np.arctan2(d[:, 1], d[:, 0]))
+    gaps = np.diff(np.concatenate((angles, angles[:1] + 2 * np.pi)))
+    start = angles[(int(np.argmax(gaps)) + 1) % len(angles)]  # the arc begins after its widest gap
+    along = np.mod(np.arctan2(d[:, 1], d[:, 0]) - start, 2 * np.pi)
+    u = 2.0 * along / max(float(along.max()), 1e-9) - 1.0
+    cov = np.zeros((3, 3))
+    for mode in (u, 1.5 * u**2 - 0.5):
+        shift = solve @ (bias * mode)
+        cov += np.outer(shift, shift)
+    return cov
+
+
+def border_inside(border_w: np.ndarray, params: np.ndarray, radius_m: float, tolerance_m: float) -> float:
+    """Share of the green's outline along the view's border (level plane) that lies inside the fitted disc.
+
+    Where the green meets the border the disc runs on beyond the view, so those points are inside the true
+    disc; a circle fitted to the short arc of a sliver in a corner is smaller, and they lie outside it.
+    """
+    if len(border_w) == 0:
+        return 1.0
+    distance = np.hypot(border_w[:, 0] - params[1], border_w[:, 1] - params[2])
+    return float(np.mean(distance <= params[0] * radius_m + tolerance_m))
+
+
+def _second_look(learned: HsvRange, configured: HsvRange) -> HsvRange:
+    """The relaxed learned box, widened to hold the relaxed configured one: colours learnt in one light
+    (a dusk frame brightened by the gain) never hide the pad in another that the configured box finds."""
+    a, b = _relaxed(learned), _relaxed(configured)
+    wraps = a.h[0] > a.h[1] or b.h[0] > b.h[1]  # a hue box through 0°: kept as learnt
+    hue = a.h if wraps else (min(a.h[0], b.h[0]), max(a.h[1], b.h[1]))
+    return HsvRange(h=hue, s=(min(a.s[0], b.s[0]), max(a.s[1], b.s[1])), v=(min(a.v[0], b.v[0]), max(a.v[1], b.v[1])))
 
 
 def _evidence(gray: np.ndarray, roi: tuple[slice, slice]) -> tuple[np.ndarray, np.ndarray]:

@@ -59,12 +59,15 @@ class DefaultVisionSettings(BaseModel):
     edge_search_px: float = Field(gt=0, description="half-length of the sub-pixel search along the edge normal")
     edge_points_max: int = Field(ge=16, description="edge points kept for the fit (evenly subsampled)")
     edge_outlier_px: float = Field(gt=0, description="edge points farther than this from the fitted disc are dropped")
+    half_turn_vote_margin: float = Field(ge=0, le=1, description="the arrow too small to sample, the yaw correlation's vote decides the half-turn only by this margin over its twin")
+    min_border_inside: float = Field(ge=0, le=1, description="share of the green's outline along the view's border that must lie inside the fitted disc (the disc runs on beyond the view there): a circle fitted to a sliver in a corner is smaller")
     corner_window_px: int = Field(ge=1, description="cornerSubPix half window")
     corner_outlier_px: float = Field(gt=0, description="RANSAC inlier threshold for point features")
     attitude_sigma_deg: float = Field(gt=0, description="navdata roll/pitch noise, weighs the tilt prior")
     free_tilt_sigma_deg: float = Field(gt=0, description="tilt prior when no navdata attitude is given")
     edge_sigma_px: float = Field(gt=0, description="noise of one sub-pixel edge point")
     corner_sigma_px: float = Field(gt=0, description="noise of one refined corner")
+    scale_sigma_rel: float = Field(ge=0, lt=1, description="relative error of the pad's apparent size that every fix shares, however many pixels it rests on")
     edge_bias_px: float = Field(ge=0, description="px; the localisation error all of a frame's edges and corners share (blur, compression), which many points do not average out")
     yaw_min_disc_radius_px: float = Field(gt=0, description="below this the arrow is not resolvable")
     yaw_bins: int = Field(ge=36, description="angular resolution of the yaw correlation")
@@ -75,6 +78,7 @@ class DefaultVisionSettings(BaseModel):
     dim_below_dn: float = Field(gt=0, le=255, description="8-bit DN; a frame whose brightness is below this is dim (daylight frames are left as they are)")
     dim_target_dn: float = Field(gt=0, le=255, description="8-bit DN; a dim frame is scaled so that its brightness reaches this before segmentation")
     dim_max_gain: float = Field(ge=1, description="the largest brightness gain a dim frame gets")
+    dim_fade: float = Field(ge=0, lt=1, description="the gain fades in over this fraction of dim_below_dn under it, so that it never jumps between neighbouring frames")
     dim_noisy_gain: float = Field(ge=1, description="above this gain a dim frame is noisy: it is 3×3 box-filtered first (amplified noise scatters a dark pixel's hue) and only a fix with both the rim and the H or arrow is reported")
     adaptive: AdaptiveColourSettings
 

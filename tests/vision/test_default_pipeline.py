@@ -150,3 +150,37 @@ def test_annotation_draws_the_features(render, default_pipeline):
     edge = result.features.edge_points[0]
     patch = drawn[int(edge[1]) - 1 : int(edge[1]) + 2, int(edge[0]) - 1 : int(edge[0]) + 2].reshape(-1, 3)
     assert any(tuple(p) == (255, 0, 0) for p in patch)
+
+
+def test_border_inside_is_one_for_the_disc_itself_and_low_for_a_smaller_circle():
+    from estimation.pipeline import border_inside
+
+    params = np.array([0.5, 0.1, -0.2])  # scale, centre on the level plane; the disc's radius 0.39 m → 0.195
+    angles = np.linspace(-0.5, 0.5, 20)
+    border = params[1:] + 0.195 * np.column_stack((np.cos(angles), np.sin(angles)))  # on the rim: inside within tolerance
+    assert border_inside(border, params, 0.39, 1e-3) == 1.0
+    assert border_inside(border, params * (0.8, 1.0, 1.0), 0.39, 1e-3) == 0.0
+    assert border_inside(np.zeros((0, 2)), params, 0.39, 1e-3) == 1.0
+
+
+@pytest.mark.parametrize("corner", [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)])
+def test_a_sliver_of_disc_in_a_corner_is_not_a_confident_height(render, default_pipeline, camera, corner):
+    """At 10 m a few pixels of disc cut by a corner of the view fitted 30 m with σ 3.7 m: a short arc fits
+    circles of many sizes. Reported or not, the height must be right within its σ."""
+    z = 9.8
+    for shift in (0.2, 0.3, 0.5, 0.7):
+        # The pad centre shift × its radius beyond the corner of the view (along the diagonal), seen level from z.
+        beyond = shift * 0.39 / z / math.sqrt(2.0)
+        u = camera.cx + corner[0] * (camera.width / 2 + beyond * camera.fx)
+        v = camera.cy + corner[1] * (camera.height / 2 + beyond * camera.fy)
+        ray_c = np.array([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, 1.0])
+        ray_b = camera.r_bc @ ray_c
+        lever = camera.offset_vector
+        centre = -ray_b * ((z + lever[2]) / -ray_b[2])
+        body = centre - lever
+        image, attitude = render(body[0], body[1], z, seed=3)
+        _, jpeg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 70])
+        default_pipeline.reset()
+        est = default_pipeline.process(cv2.imdecode(jpeg, cv2.IMREAD_COLOR), attitude, 0.0).estimate
+        if est is not None:
+            assert abs(est.z - z) < 3.0 * math.sqrt(est.covariance[2, 2]), (shift, est.z, math.sqrt(est.covariance[2, 2]))

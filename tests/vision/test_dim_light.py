@@ -66,9 +66,44 @@ def test_inconclusive_arrow_leaves_the_half_turn_open(default_pipeline):
     """Glare on the green beside the arrow: its place samples neither bright nor green, so a correlation
     vote (which glare can tip) must not decide; the same vote decides when the arrow is too small to sample."""
     sim = Similarity(0.5, 0.3, 0.0, 0.0, np.eye(4) * 1e-6, 1.0)
-    vote = YawMeasurement(0.3, 0.01, 0.8, 0.2, 0.3 + math.pi, True)
+    vote = YawMeasurement(0.3, 0.01, 0.8, 0.3, 0.3 + math.pi, True)  # a clear vote: margin above half_turn_vote_margin
     common = dict(ring=5.0, h=5.0, arrow_in_view=True, twin_in_view=False, green_level=100.0, green_spread=10.0, ring_ratio=0.8, h_ratio=1.0)
     inconclusive = PartContrast(arrow=0.27, twin=None, **common)  # between "absent" (< 0.16) and "found" (> 0.4)
     assert default_pipeline._decide_half_turn(sim, inconclusive, vote, 0.0)[1] is None
     too_small = PartContrast(arrow=None, twin=None, **common)
     assert default_pipeline._decide_half_turn(sim, too_small, vote, 0.0)[1] == "arrow"
+
+
+def test_the_gain_fades_in_without_a_jump(settings):
+    """A frame just under the dim threshold gets almost no gain, one well under it the full gain: the same dusk
+    scene once jumped from gain 1 to 2.2 between two frames as the H grew in view, and colours learnt on one
+    side of the step lost the pad on the other."""
+    prm = settings.vision.default
+
+    def gain(level):
+        frame = np.full((90, 160, 3), int(level), np.uint8)
+        return normalise_brightness(frame, prm.dim_percentile, prm.dim_below_dn, prm.dim_target_dn, prm.dim_max_gain, prm.dim_noisy_gain, prm.dim_fade).gain
+
+    below = prm.dim_below_dn
+    levels = np.arange(20, int(below) + 3)
+    gains = [gain(level) for level in levels]
+    assert all(a >= b for a, b in zip(gains, gains[1:])), "brighter frames never get more gain"
+    steps = [a / b for a, b in zip(gains, gains[1:])]
+    assert max(steps) < 1.1, f"the gain jumps by {max(steps):.2f}× between neighbouring levels"
+    assert gain(below - 1) < 1.05
+    bottom = int(below * (1.0 - prm.dim_fade)) - 1
+    assert gain(bottom) == pytest.approx(min(prm.dim_max_gain, prm.dim_target_dn / bottom), rel=0.01)
+
+
+def test_colours_learnt_in_another_light_still_find_the_pad(render, default_pipeline, settings):
+    """Learnt boxes that drifted away from this frame's green (as on brightened dusk frames) still take a
+    second look with the configured relaxed box, so what the configured box finds is never lost."""
+    from estimation.hsv import HsvRange
+
+    image, attitude = render(0.05, 0.0, 2.0, yaw_deg=10.0, seed=4)
+    assert default_pipeline.process(image, attitude, 0.0).estimate is not None
+    learnt = default_pipeline.learned.model_copy(update={"green": HsvRange(h=(105.0, 135.0), s=(85.0, 100.0), v=(75.0, 100.0))})
+    default_pipeline.reset()
+    default_pipeline.learned = learnt
+    est = default_pipeline.process(image, attitude, 0.0).estimate
+    assert est is not None and abs(est.z - 2.0) < 0.02
