@@ -30,6 +30,8 @@ _MIN_PART_PX = 3.0  # narrower parts blur into the green: not judged
 _BORDER_PX = 2.0
 _MIN_VISIBLE = 0.6  # share of the arrow's samples that must be in view to judge it
 _MIN_VISIBLE_LONG = 0.3  # the same for the ring and the H, long parts whose every sample sees the same colour
+_ONE_SIDED_FOUND = 0.65  # share of the expected contrast that finds the arrow when its twin's place is not judged (else 0.5)
+_BRIGHTER_THAN_ORANGE = 2.5  # beyond this many times the expected contrast it is white or glare (correct arrows ≤ 1.7)
 
 
 class ArrowSeen(str, Enum):
@@ -187,6 +189,9 @@ def half_turn_evidence(contrast: PartContrast | None, min_contrast: float) -> tu
     The expected arrow contrast is the ring's (same orange) when the ring is judged, else half the H's
     (orange is about half as bright over the green as white); found above half of that, absent below
     a fifth of it, and neither in between. With neither ring nor H to calibrate it, nothing is judged.
+    When the other place is out of view the evidence is one-sided and must be stronger
+    (``_ONE_SIDED_FOUND``: motion blur smeared the ring or H into half the expected contrast at the wrong
+    place); far brighter than orange (``_BRIGHTER_THAN_ORANGE``) is white or glare, not the arrow.
     """
     if contrast is None or (contrast.ring_ratio is None and contrast.h_ratio is None):
         return ArrowSeen.UNSEEN, ArrowSeen.UNSEEN
@@ -194,16 +199,17 @@ def half_turn_evidence(contrast: PartContrast | None, min_contrast: float) -> tu
     if expected <= 0.0:
         return ArrowSeen.UNSEEN, ArrowSeen.UNSEEN
 
-    def seen(value: float | None) -> ArrowSeen:
+    def seen(value: float | None, other: float | None) -> ArrowSeen:
         if value is None:
             return ArrowSeen.UNSEEN
-        if value > 0.5 * expected:
+        found = (_ONE_SIDED_FOUND if other is None else 0.5) * expected
+        if found < value <= _BRIGHTER_THAN_ORANGE * expected:
             return ArrowSeen.FOUND
         if value < 0.2 * expected:
             return ArrowSeen.ABSENT
         return ArrowSeen.UNSEEN
 
-    return seen(contrast.arrow), seen(contrast.twin)
+    return seen(contrast.arrow, contrast.twin), seen(contrast.twin, contrast.arrow)
 
 
 def _inscribed_radius(tri: np.ndarray) -> float:

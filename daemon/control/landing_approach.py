@@ -52,7 +52,10 @@ class Approach:
         assert estimate is not None
         z = self._z
         start = np.array([float(estimate.position[0]), float(estimate.position[1]), z])
-        target = landing.ramp.toward(t, start, np.array([0.0, 0.0, z]), s.approach_speed)
+        # The view's footprint grows with height, and so may the speed: a pad out of view must be reached
+        # before its estimate's σ outgrows that footprint (at 10 m the ship outran a 0.6 m/s approach).
+        speed = s.approach_speed * max(1.0, z / s.approach_speed_height)
+        target = landing.ramp.toward(t, start, np.array([0.0, 0.0, z]), speed)
         offset = math.hypot(float(estimate.position[0]), float(estimate.position[1]))
         radius = landing.geometry.acceptance_radius(float(estimate.position[2]))
         if offset <= radius:

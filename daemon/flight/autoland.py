@@ -152,7 +152,8 @@ class LandingFlight:
         if not self.autonomous:
             return controller.update(t, setpoint, estimate.position, estimate.velocity, estimate.yaw), "", False
         move = self.landing_controller.update(t, setpoint, estimate.position, estimate.velocity, estimate.yaw)
-        if guidance.local:
+        if guidance.local or estimate.vision_age_s > self.settings.landing.view_keep_max_age_s:
+            # Nothing in view to keep there: a lost pad is caught up with at full tilt (the ship outran a bounded one).
             self.view_keeper.record(t, move, estimate.yaw)
         else:
             move = self.view_keeper.limit(t, move, estimate.position, estimate.yaw)

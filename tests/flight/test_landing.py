@@ -368,3 +368,20 @@ def test_the_committed_descent_waits_centred_at_touchdown_height_before_sinking_
     drone.position[:2] = [0.0, 0.0]  # centred again: sinks onto the deck, and lands on contact
     t, g = run(planner, drone, 2.0, t0=t, until=lambda p, g: g.kind is GuidanceKind.LAND)
     assert g.kind is GuidanceKind.LAND and "on the deck" in planner.transitions[-1].reason
+
+
+def test_the_approach_set_point_speeds_up_with_height_above_approach_speed_height(settings):
+    """High up the footprint is wide and a pad out of view must be reached before its σ outgrows it: the
+    set-point's speed grows in proportion to the height above ``approach_speed_height`` (and is the configured
+    speed below it)."""
+    s = settings.landing
+
+    def ramp_speed(z):
+        planner = landing_planner(settings)
+        drone = Fake([6.0, 0.0, z])
+        _, g = run(planner, drone, 0.5, follow=False)
+        assert planner.phase is Phase.HORIZONTAL_APPROACH
+        return float(np.linalg.norm(g.setpoint.velocity[:2]))
+
+    assert ramp_speed(s.approach_speed_height * 0.8) == pytest.approx(s.approach_speed)
+    assert ramp_speed(s.approach_speed_height * 2.5) == pytest.approx(2.5 * s.approach_speed)

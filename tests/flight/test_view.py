@@ -87,3 +87,27 @@ def test_searching_the_body_goes_upwind_so_the_tilted_camera_looks_where_asked(s
         t += 1 / 30
     offset = keeper.look_offset(5.0)
     assert offset[0] == pytest.approx(0.0, abs=1e-9) and abs(offset[1] - 5.0 * math.tan(0.8 * math.radians(25.0))) < 1e-3
+
+
+def test_a_pad_out_of_view_for_long_no_longer_bounds_the_tilt(settings):
+    """Once the pad has been out of view longer than view_keep_max_age_s there is nothing left to keep in view:
+    the tilt toward where the pad should be is flown in full (a bounded chase lost a ship at 10 m)."""
+    from daemon.control.guidance import Guidance
+    from daemon.control.pid import PositionController, Setpoint
+    from daemon.flight.autoland import LandingFlight, LandingPlan
+    from daemon.flight.log import TransitionLog
+    from estimation.fused import EstimateSource, FusedEstimate
+
+    def pitch(vision_age_s):
+        flight = LandingFlight(settings, TransitionLog())
+        flight.start("autonomous")
+        # 1 m over the pad's edge, the set-point 4 m ahead: the full command tilts far past the view's window.
+        source = EstimateSource.VISION if vision_age_s < 0.5 else EstimateSource.DEAD_RECKONING
+        estimate = FusedEstimate(0.0, np.array([-0.3, 0.0, 1.0]), np.zeros(3), 0.0, np.eye(7) * 1e-4, source, vision_age_s)
+        setpoint = Setpoint(np.array([3.7, 0.0, 1.0]), 0.0, (0.0, 0.0, 0.0))
+        move, _, _ = flight.fly(0.0, LandingPlan(Guidance.to(setpoint), estimate, setpoint), PositionController(settings.control))
+        return move.pitch
+
+    unbounded = pitch(settings.landing.view_keep_max_age_s + 0.1)
+    bounded = pitch(0.05)
+    assert unbounded > bounded + 0.1, (unbounded, bounded)

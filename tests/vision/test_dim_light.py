@@ -107,3 +107,15 @@ def test_colours_learnt_in_another_light_still_find_the_pad(render, default_pipe
     default_pipeline.learned = learnt
     est = default_pipeline.process(image, attitude, 0.0).estimate
     assert est is not None and abs(est.z - 2.0) < 0.02
+
+
+def test_one_sided_arrow_evidence_must_be_stronger_and_white_is_not_orange():
+    """The twin's place out of view, half the ring's contrast is not enough (motion blur smeared the ring or
+    the H that far); with both places judged it is. Five times the ring's contrast is white or glare."""
+    from estimation.agreement import ArrowSeen, half_turn_evidence
+
+    common = dict(ring=5.0, h=5.0, arrow_in_view=True, twin_in_view=True, green_level=100.0, green_spread=10.0, ring_ratio=0.8, h_ratio=1.6)
+    assert half_turn_evidence(PartContrast(arrow=0.45, twin=0.0, **common), 3.0) == (ArrowSeen.FOUND, ArrowSeen.ABSENT)
+    assert half_turn_evidence(PartContrast(arrow=0.45, twin=None, **common), 3.0)[0] is ArrowSeen.UNSEEN
+    assert half_turn_evidence(PartContrast(arrow=0.6, twin=None, **common), 3.0)[0] is ArrowSeen.FOUND
+    assert half_turn_evidence(PartContrast(arrow=4.0, twin=0.0, **common), 3.0)[0] is ArrowSeen.UNSEEN
