@@ -86,6 +86,7 @@ class EkfSettings(BaseModel):
         ge=0, description="m; below this ultrasound height fixes are ignored (the camera sees only part of the pad; dead reckoning bridges the last decimetres)"
     )
     max_fix_std: float = Field(gt=0, description="m; fixes whose own stated std exceeds this carry no usable information and are dropped")
+    max_fix_std_per_m: float = Field(ge=0, description="m of tolerated stated std per metre of the fix's height (high up and off-centre an honest fix is less sure)")
     altitude_check: float = Field(gt=0, description="m; a fix whose height disagrees with the ultrasound by more (plus 10 %) is dropped")
     vision_timeout_s: float = Field(gt=0, description="after this without a fix the source reads dead reckoning")
     video_latency_s: float = Field(
@@ -200,8 +201,9 @@ class PadEkf:
         else:
             variances, height = np.diag(np.asarray(fix.covariance, dtype=float))[:3], float(fix.position[2])
         stds = np.sqrt(np.clip(variances, 0.0, None))
-        if float(np.max(stds)) > s.max_fix_std:
-            stated, limit = compared(float(np.max(stds)), s.max_fix_std)
+        max_std = s.max_fix_std + s.max_fix_std_per_m * max(height, 0.0)  # high up and off-centre an honest fix is less sure
+        if float(np.max(stds)) > max_std:
+            stated, limit = compared(float(np.max(stds)), max_std)
             return f"stated std {stated} m above {limit} m"
         if self._altitude is not None and abs(self._altitude[0] - fix.t) < 0.2:
             if self._altitude[1] < s.vision_min_height:
@@ -230,7 +232,7 @@ class PadEkf:
             group = self._candidates[-self._s.init_fixes :]
             # At a low vision rate the fixes are far apart in time: allow the motion navdata reports over their span.
             speed = 0.0 if self._latest_nav is None else float(np.hypot(*np.asarray(self._latest_nav.velocity, dtype=float)[:2]))
-            spread = self._s.reinit_spread + 0.5 * speed * (group[-1].t - group[0].t)
+            spread = self._s.reinit_spread + 0.5 * speed * (group[-1].t - group[0].t) + 2.0 * max(_horizontal_std(f) for f in group)
             if not _cluster(group, self._s.init_fixes, spread):
                 return False
             self._initialise(fix)
@@ -695,6 +697,11 @@ def _half_turned(fix: VisionFix) -> VisionFix:
 def _w2_std(period_s: float, period_std_s: float) -> float:
     """The std of w2 = (2π/T)² for a std of T (first order: |dw2/dT| = 2(2π)²/T³)."""
     return 2.0 * (2.0 * math.pi) ** 2 / period_s**3 * period_std_s
+
+
+def _horizontal_std(fix: VisionFix) -> float:
+    """The larger horizontal std a fix states (m)."""
+    return math.sqrt(max(float(fix.covariance[0, 0]), float(fix.covariance[1, 1]), 0.0))
 
 
 def _cluster(fixes: list[VisionFix], needed: int, spread: float) -> bool:

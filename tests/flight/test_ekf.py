@@ -179,3 +179,20 @@ def test_fixes_half_a_turn_off_are_used_half_turned_never_flipping_the_filter():
     assert ekf.stats.reinitialised == 0 and est.source is EstimateSource.VISION
     assert np.linalg.norm(est.position[:2] - truth.position[:2]) < 0.05
     assert abs(math.remainder(est.yaw - truth.yaw, 2 * math.pi)) < 0.05
+
+
+def test_high_up_a_less_sure_fix_still_counts_and_starts_the_filter():
+    """At 9 m, 7 m off-centre, honest fixes state 0.6 m: they start the filter (the drop limit grows with the
+    fix's height, the start's cluster with the fixes' own std) though the same std at 1 m is dropped."""
+    s = EKF
+    ekf = PadEkf(s)
+    std = 0.6
+    cov = np.diag([std**2, std**2, 0.3**2, 0.02**2])
+    assert "stated std" in ekf.plausible(VisionFix(0.0, np.array([-7.0, -1.0, 1.0]), 0.3, cov))
+    assert std < s.max_fix_std + s.max_fix_std_per_m * 9.0
+    rng = np.random.default_rng(3)
+    for k in range(3):
+        noisy = np.array([-7.0, -1.0, 9.0]) + np.append(rng.normal(0.0, std, 2), 0.0)
+        assert ekf.plausible(VisionFix(0.07 * k, noisy, 0.3, cov)) is None
+        ekf.on_vision(VisionFix(0.07 * k, noisy, 0.3, cov))
+    assert ekf.initialised
