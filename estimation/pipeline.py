@@ -597,12 +597,9 @@ class DefaultPipeline:
         sigma = max(self.params.edge_sigma_px, disc.rms_px) / self.focal
         try:
             inv = np.linalg.inv(jac.T @ jac)
-        except np.linalg.LinAlgError:
-            inv = None
-        if inv is None:
-            c3 = np.eye(3)
-        else:
             c3 = inv * sigma**2 + _arc_bias_covariance(inv @ jac.T, d, self.params.edge_bias_px / self.focal)
+        except np.linalg.LinAlgError:
+            c3 = np.eye(3)
         cov = np.zeros((4, 4))
         idx = [0, 2, 3]
         cov[np.ix_(idx, idx)] = c3
@@ -737,10 +734,11 @@ def _arc_bias_covariance(solve: np.ndarray, d: np.ndarray, bias: float) -> np.nd
     (Gauss–Newton), ``d`` is each rim point's offset from the centre. The common radial shift (the zeroth
     mode) is ``_with_systematic``'s.
     """
-    angles = np.sort(np.arctan2(d[:, 1], d[:, 0]))
-    gaps = np.diff(np.concatenate((angles, angles[:1] + 2 * np.pi)))
-    start = angles[(int(np.argmax(gaps)) + 1) % len(angles)]  # the arc begins after its widest gap
-    along = np.mod(np.arctan2(d[:, 1], d[:, 0]) - start, 2 * np.pi)
+    angles = np.arctan2(d[:, 1], d[:, 0])
+    ordered = np.sort(angles)
+    gaps = np.diff(np.concatenate((ordered, ordered[:1] + 2 * np.pi)))
+    start = ordered[(int(np.argmax(gaps)) + 1) % len(ordered)]  # the arc begins after its widest gap
+    along = np.mod(angles - start, 2 * np.pi)
     u = 2.0 * along / max(float(along.max()), 1e-9) - 1.0
     cov = np.zeros((3, 3))
     for mode in (u, 1.5 * u**2 - 0.5):
