@@ -194,6 +194,9 @@ class PadEkf:
         the camera sees deck markings, not the whole pad).
         """
         s = self._s
+        for covariance in _covariances(fix):
+            if not _positive_semidefinite(covariance):
+                return "its covariance is not positive semi-definite (a variance below zero or a correlation beyond ±1)"
         if isinstance(fix, AmbiguousFix):
             fix = fix.hypotheses[0]  # the hypotheses share height and position uncertainty
         if isinstance(fix, RelativeFix):
@@ -598,7 +601,12 @@ class PadEkf:
                 self._counts["vision_applied"] += 1
                 return True
             self._half_turn_assumed = False
-        ok = self._vision_update(fix) or (fix.yaw is not None and self._vision_update(_half_turned(fix)))
+        if fix.yaw is not None:
+            # The half-turn nearer the filter, not the first that passes: a fix with a loose yaw σ can pass the gate
+            # with its yaw half a turn off, and a linear update through a ±π yaw innovation throws the velocity off
+            # by metres a second (through the yaw's cross-covariances) instead of turning the fix.
+            fix = min((fix, _half_turned(fix)), key=self._vision_distance)
+        ok = self._vision_update(fix)
         if ok:
             return self._counted(True, fix.t)
         self._counts["vision_rejected"] += 1
@@ -613,6 +621,22 @@ class PadEkf:
 
     def _vision_update(self, fix: VisionFix) -> bool:
         """Fuse the fix's position (and yaw, when it has one) through the gate."""
+        z, hx, h, r, angle_rows = self._vision_model(fix)
+        return self._update(z, hx, h, r, self._s.vision_gate, angle_rows)
+
+    def _vision_distance(self, fix: VisionFix) -> float:
+        """The fix's Mahalanobis² distance from the filter's prediction (infinite when not invertible)."""
+        z, hx, h, r, angle_rows = self._vision_model(fix)
+        y = z - hx
+        for row in angle_rows:
+            y[row] = wrap_angle(float(y[row]))
+        try:
+            return float(y @ np.linalg.solve(h @ self._p @ h.T + r, y))
+        except np.linalg.LinAlgError:
+            return math.inf
+
+    def _vision_model(self, fix: VisionFix) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]:
+        """The full fix's measurement: (z, h(x), H, R, the rows that are angles)."""
         assert self._x is not None
         r = self._vision_covariance(fix)
         rows = 4 if fix.yaw is not None else 3
@@ -625,7 +649,7 @@ class PadEkf:
             h[3, PSI] = 1.0
             hx = np.append(hx, self._x[PSI])
             z = np.append(z, fix.yaw)
-        return self._update(z, hx, h, r[:rows, :rows], self._s.vision_gate, angle_rows=(3,) if rows == 4 else ())
+        return z, hx, h, r[:rows, :rows], (3,) if rows == 4 else ()
 
     def _process_relative(self, fix: RelativeFix) -> bool:
         """The pad relative to the body in the level body frame: ``Rz(psi)ᵀ · (0 − p)``, height ``−(zd − h)``.
@@ -697,6 +721,21 @@ def _half_turned(fix: VisionFix) -> VisionFix:
 def _w2_std(period_s: float, period_std_s: float) -> float:
     """The std of w2 = (2π/T)² for a std of T (first order: |dw2/dT| = 2(2π)²/T³)."""
     return 2.0 * (2.0 * math.pi) ** 2 / period_s**3 * period_std_s
+
+
+def _covariances(fix: VisionObservation) -> list[np.ndarray]:
+    """Every covariance a fix states."""
+    if isinstance(fix, AmbiguousFix):
+        return [np.asarray(h.covariance, dtype=float) for h in fix.hypotheses]
+    return [np.asarray(fix.covariance, dtype=float)]
+
+
+def _positive_semidefinite(covariance: np.ndarray) -> bool:
+    """Finite, and no eigenvalue below zero beyond rounding (relative to the largest)."""
+    if not np.isfinite(covariance).all():
+        return False
+    eigenvalues = np.linalg.eigvalsh(0.5 * (covariance + covariance.T))
+    return bool(eigenvalues[0] >= -1e-9 * max(float(eigenvalues[-1]), 1e-12))
 
 
 def _horizontal_std(fix: VisionFix) -> float:

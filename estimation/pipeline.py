@@ -818,13 +818,17 @@ def _with_yaw_var(cov: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def _fuse_yaw(sim: Similarity, yaw: float, sigma: float) -> Similarity:
-    var_a = sim.covariance[1, 1]
-    var_b = sigma**2
-    k = var_a / (var_a + var_b)
-    fused = sim.yaw + k * wrap_angle(yaw - sim.yaw)
-    cov = sim.covariance.copy()
-    cov[1, 1] = var_a * (1 - k)
-    return Similarity(sim.scale, fused, sim.tx, sim.ty, cov, sim.rms)
+    """A yaw measurement fused into the whole similarity (a scalar Kalman update over s, yaw, tx, ty).
+
+    With few corners the fit's yaw and centre are strongly correlated; shrinking the yaw's variance alone
+    and keeping those cross terms left a covariance that is not positive (a negative x variance once in
+    the pose), which a filter's gate reads as a tiny distance for any error.
+    """
+    cov = sim.covariance
+    gain = cov[:, 1] / (cov[1, 1] + sigma**2)
+    mean = np.array([sim.scale, sim.yaw, sim.tx, sim.ty]) + gain * wrap_angle(yaw - sim.yaw)
+    fused = cov - np.outer(gain, cov[1, :])
+    return Similarity(float(mean[0]), wrap_angle(float(mean[1])), float(mean[2]), float(mean[3]), 0.5 * (fused + fused.T), sim.rms)
 
 
 _CYCLIC_SHIFTS = np.array([np.roll(np.arange(4), shift) for shift in range(4)])

@@ -196,3 +196,16 @@ def test_high_up_a_less_sure_fix_still_counts_and_starts_the_filter():
         assert ekf.plausible(VisionFix(0.07 * k, noisy, 0.3, cov)) is None
         ekf.on_vision(VisionFix(0.07 * k, noisy, 0.3, cov))
     assert ekf.initialised
+
+
+def test_a_fix_whose_covariance_is_not_positive_is_dropped_with_the_reason():
+    """A negative variance (or a correlation beyond ±1) reads as a tiny Mahalanobis distance for any error: such a
+    fix, once fused, took the filter 15 m off in a second."""
+    ekf = PadEkf(EKF)
+    indefinite = np.array([[1e-4, 0.0, 0.0, 0.0], [0.0, 2e-4, 0.0, -1.7e-3], [0.0, 0.0, 2e-4, 0.0], [0.0, -1.7e-3, 0.0, 6e-4]])
+    assert np.linalg.eigvalsh(indefinite)[0] < 0
+    fix = VisionFix(0.0, np.array([0.0, -0.12, 0.34]), 0.17, indefinite)
+    assert "not positive semi-definite" in ekf.plausible(fix)
+    assert not ekf.on_vision(fix) and ekf.stats.vision_rejected == 1
+    assert ekf.plausible(VisionFix(0.0, np.array([0.0, -0.12, 0.34]), 0.17, np.diag([1e-4, 2e-4, 2e-4, 6e-4]))) is None
+

@@ -184,3 +184,22 @@ def test_a_sliver_of_disc_in_a_corner_is_not_a_confident_height(render, default_
         est = default_pipeline.process(cv2.imdecode(jpeg, cv2.IMREAD_COLOR), attitude, 0.0).estimate
         if est is not None:
             assert abs(est.z - z) < 3.0 * math.sqrt(est.covariance[2, 2]), (shift, est.z, math.sqrt(est.covariance[2, 2]))
+
+
+def test_a_yaw_fused_into_a_correlated_fit_keeps_its_covariance_positive():
+    """Few corners tie the fit's yaw to its centre; the whole-pattern yaw fused in must shrink those cross terms
+    with the yaw's variance (shrinking the variance alone once gave the pose a negative x variance) and move the
+    centre with the yaw it corrects."""
+    from estimation.pipeline import _fuse_yaw
+    from estimation.pose import Similarity
+
+    std = np.array([0.01, 0.5, 0.02, 0.02])
+    correlation = np.eye(4)
+    correlation[1, 2] = correlation[2, 1] = 0.95
+    sim = Similarity(0.5, 0.3, 0.1, 0.0, correlation * np.outer(std, std), 0.0)
+    fused = _fuse_yaw(sim, 0.1, 0.02)
+    assert np.linalg.eigvalsh(fused.covariance)[0] > 0
+    assert fused.covariance[1, 1] < 0.02**2
+    assert abs(fused.yaw - 0.1) < 0.01
+    assert fused.tx < sim.tx - 0.005  # the centre moves with the yaw through their correlation
+    assert fused.covariance[2, 2] < sim.covariance[2, 2]
