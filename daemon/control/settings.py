@@ -112,10 +112,12 @@ class LandingSettings(BaseModel):
     go_around_timeout_s: float = Field(gt=0, description="s; a go-around climb not done by then → FALLBACK")
     max_go_arounds: int = Field(ge=0, description="after this many go-arounds → FALLBACK")
     fallback_max_std: float = Field(gt=0, description="m; FALLBACK holds over the pad estimate while its std is below this, else searches about it")
-    fallback_timeout_s: float = Field(gt=0, description="s in FALLBACK before landing where the drone is (PX4's precision-landing fallback)")
+    fallback_timeout_s: float = Field(gt=0, description="s in FALLBACK before landing in any case (PX4's precision-landing fallback)")
     land_deck_probability: float = Field(
         gt=0, lt=1, description="FALLBACK and ABORT land only this surely over the deck (by the estimate); else they follow the pad estimate back over it first"
     )
+    abort_to_deck_timeout_s: float = Field(gt=0, description="s ABORT follows (or searches about) the pad estimate back over the deck at most; then it lands at the estimate")
+    abort_descent_slack_s: float = Field(ge=0, description="s beyond height / descent_speed ABORT's guided descent may take (held while off its target); then the drone's own landing")
     battery_min_percent: float = Field(ge=0, le=100, description="below this during approach → ABORT (land now, here)")
     view_margin_deg: float = Field(ge=0, lt=20, description="the pad's disc is kept this far inside the camera's view when tilting (daemon/control/view.py)")
     view_keep_max_age_s: float = Field(gt=0, description="s; the pad out of view longer than this, the tilt is no longer bounded to keep it in view")

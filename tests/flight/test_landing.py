@@ -180,11 +180,14 @@ def test_too_many_go_arounds_fall_back_to_a_safe_hold(settings):
     assert g.kind is GuidanceKind.SETPOINT and g.setpoint.position[2] >= settings.landing.approach_height
 
 
-def test_battery_low_aborts_and_lands_here(settings):
+def test_battery_low_aborts_and_lands_on_a_guided_descent(settings):
     planner, drone, t = _descending(settings)
-    _, g = run(planner, drone, 0.1, t0=t, inputs=LandingInputs(battery_percent=5.0))
-    assert planner.phase is Phase.ABORT and g.kind is GuidanceKind.LAND
-    assert "battery" in planner.transitions[-1].reason
+    t, g = run(planner, drone, 0.1, t0=t, inputs=LandingInputs(battery_percent=5.0))
+    assert planner.phase is Phase.ABORT and g.kind is GuidanceKind.SETPOINT and g.setpoint.velocity[2] < 0
+    assert "battery" in planner.transitions[-1].reason and "guided descent onto the pad" in planner.transitions[-1].reason
+    t0, descent = t, drone.position[2] / settings.landing.descent_speed
+    t, g = run(planner, drone, descent + settings.landing.abort_descent_slack_s, t0=t, inputs=LandingInputs(battery_percent=5.0), until=lambda p, g: g.kind is GuidanceKind.LAND)
+    assert g.kind is GuidanceKind.LAND and t - t0 < descent + 2.0 and drone.position[2] <= settings.landing.touchdown_height + 0.02
 
 
 def test_final_waits_for_a_calm_deck(settings):
@@ -323,7 +326,7 @@ def test_low_battery_over_the_water_follows_the_pad_back_over_the_deck_before_la
     assert g.setpoint.position[:2] == (0.0, 0.0) and "back over it before landing" in planner.transitions[-1].reason
     drone.over_deck = 1.0
     _, g = run(planner, drone, 0.1, t0=t, inputs=LandingInputs(battery_percent=5.0))
-    assert g.kind is GuidanceKind.LAND
+    assert g.kind is GuidanceKind.SETPOINT and g.setpoint.velocity[2] < 0 and "guided descent" in planner.transitions[-1].reason
 
 
 def test_search_timeout_falls_back(settings):
