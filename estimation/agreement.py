@@ -32,6 +32,8 @@ _MIN_VISIBLE = 0.6  # share of the arrow's samples that must be in view to judge
 _MIN_VISIBLE_LONG = 0.3  # the same for the ring and the H, long parts whose every sample sees the same colour
 _ONE_SIDED_FOUND = 0.65  # share of the expected contrast that finds the arrow when its twin's place is not judged (else 0.5)
 _BRIGHTER_THAN_ORANGE = 2.5  # beyond this many times the expected contrast it is white or glare (correct arrows ≤ 1.7)
+_BLUER_THAN_ORANGE = 0.6  # blue step per brightness step over the green beyond this: white or a pale rope (≈ 1.3), not
+                          # orange (≈ 0; correct arrows ≤ 0.51 in every light of the calibration, a rope 0.65–1.35)
 
 
 class ArrowSeen(str, Enum):
@@ -71,7 +73,9 @@ class PadSamples:
         ring = np.column_stack((pad.ring_radius * np.cos(b), pad.ring_radius * np.sin(b)))
         xs = np.linspace(-0.4, 0.4, 7) * pad.h_leg_length_x
         h = np.array([(x, s * pad.h_leg_offset_y) for x in xs for s in (1.0, -1.0)] + [(0.0, y) for y in np.linspace(-0.3, 0.3, 3) * pad.h_bar_length_y])
-        tri = pad.arrow_triangle
+        # The arrow's base sits on the ring: sample (and judge the size of) only its part clear of the ring, else a
+        # thin ring blurred into the base reads as the arrow at a place where there is none.
+        tri = _beyond_ring(pad.arrow_triangle, ring_out)
         centroid = tri.mean(axis=0)
         arrow = np.vstack([centroid] + [centroid + 0.45 * (v - centroid) for v in tri])
         inscribed = _inscribed_radius(tri)
@@ -107,15 +111,27 @@ class PartContrast:
     green_spread: float
     ring_ratio: float | None = None  # (ring − green) / green: what an orange part looks like in this frame's light
     h_ratio: float | None = None
+    # How much bluer each place is than the green beside it, per unit of its brightness step: orange and the green
+    # both carry almost no blue, white or a grey rope as much blue as brightness (None: no colour given, or no step).
+    arrow_blue: float | None = None
+    twin_blue: float | None = None
 
 
 def part_contrast(
-    luma: np.ndarray, sim: Similarity, roll: float, pitch: float, camera: CameraModel, samples: PadSamples, yaw_known: bool = True
+    luma: np.ndarray,
+    sim: Similarity,
+    roll: float,
+    pitch: float,
+    camera: CameraModel,
+    samples: PadSamples,
+    yaw_known: bool = True,
+    blue: np.ndarray | None = None,
 ) -> PartContrast | None:
     """Sample every part's predicted place in ``luma`` (the full-resolution brightness) under one hypothesis.
 
     None when too little green is in view to judge anything. Without a yaw (``yaw_known`` False) only the
-    green outside the ring is a reference: the rest depends on which way the H is turned.
+    green outside the ring is a reference: the rest depends on which way the H is turned. ``blue`` (the frame's
+    blue channel) adds how blue the arrow's places and the ring are: what tells orange from a pale rope.
     """
     f = 0.5 * (camera.fx + camera.fy)
     px_per_m = sim.scale * f
@@ -129,6 +145,9 @@ def part_contrast(
     values = cv2.remap(luma, safe[:, 0].reshape(1, -1), safe[:, 1].reshape(1, -1), cv2.INTER_LINEAR).reshape(-1).astype(np.float64)
     split = np.cumsum(counts)[:-1]
     vals, ins = np.split(values, split), np.split(inside, split)
+    blues = None
+    if blue is not None:
+        blues = np.split(cv2.remap(blue, safe[:, 0].reshape(1, -1), safe[:, 1].reshape(1, -1), cv2.INTER_LINEAR).reshape(-1).astype(np.float64), split)
     green_ok = ins[0] if yaw_known else ins[0] & (np.arange(counts[0]) < samples.green_outer)
     green = vals[0][green_ok]
     if len(green) < 4:
@@ -153,9 +172,19 @@ def part_contrast(
             step = 0.0  # within the noise: no evidence either way in size, but it is not bright
         return step / max(near_level, 8.0)
 
+    def blueness(k: int, ref: int) -> float | None:
+        """(blue step) / (brightness step) of part ``k`` over the green beside it (``ref``); None without a clear step."""
+        if blues is None or not ins[k].any() or not ins[ref].any():
+            return None
+        step = float(np.median(vals[k][ins[k]])) - float(np.median(vals[ref][ins[ref]]))
+        if step <= 3.0 * spread:
+            return None
+        return (float(np.median(blues[k][ins[k]])) - float(np.median(blues[ref][ins[ref]]))) / step
+
     ring_rel = None
     if samples.widths["ring"] * px_per_m >= _MIN_PART_PX and ins[1].mean() >= _MIN_VISIBLE_LONG:
         ring_rel = (float(np.median(vals[1][ins[1]])) - level) / max(level, 8.0)
+    arrow_resolvable = samples.widths["arrow"] * px_per_m >= _MIN_PART_PX
     return PartContrast(
         ring=judged(1, samples.widths["ring"], _MIN_VISIBLE_LONG),
         h=judged(2, samples.widths["h"], _MIN_VISIBLE_LONG),
@@ -167,6 +196,8 @@ def part_contrast(
         green_spread=spread,
         ring_ratio=ring_rel,
         h_ratio=None if judged(2, samples.widths["h"], _MIN_VISIBLE_LONG) is None else (float(np.median(vals[2][ins[2]])) - level) / max(level, 8.0),
+        arrow_blue=blueness(3, 5) if arrow_resolvable and ins[3].mean() >= _MIN_VISIBLE else None,
+        twin_blue=blueness(4, 6) if arrow_resolvable and ins[4].mean() >= _MIN_VISIBLE else None,
     )
 
 
@@ -191,7 +222,8 @@ def half_turn_evidence(contrast: PartContrast | None, min_contrast: float) -> tu
     a fifth of it, and neither in between. With neither ring nor H to calibrate it, nothing is judged.
     When the other place is out of view the evidence is one-sided and must be stronger
     (``_ONE_SIDED_FOUND``: motion blur smeared the ring or H into half the expected contrast at the wrong
-    place); far brighter than orange (``_BRIGHTER_THAN_ORANGE``) is white or glare, not the arrow.
+    place); far brighter than orange (``_BRIGHTER_THAN_ORANGE``) or as blue as it is bright
+    (``_BLUER_THAN_ORANGE``) is white, glare or a pale rope across the pad, not the arrow.
     """
     if contrast is None or (contrast.ring_ratio is None and contrast.h_ratio is None):
         return ArrowSeen.UNSEEN, ArrowSeen.UNSEEN
@@ -199,17 +231,26 @@ def half_turn_evidence(contrast: PartContrast | None, min_contrast: float) -> tu
     if expected <= 0.0:
         return ArrowSeen.UNSEEN, ArrowSeen.UNSEEN
 
-    def seen(value: float | None, other: float | None) -> ArrowSeen:
+    def seen(value: float | None, other: float | None, blue: float | None) -> ArrowSeen:
         if value is None:
             return ArrowSeen.UNSEEN
         found = (_ONE_SIDED_FOUND if other is None else 0.5) * expected
         if found < value <= _BRIGHTER_THAN_ORANGE * expected:
-            return ArrowSeen.FOUND
+            return ArrowSeen.FOUND if blue is None or blue <= _BLUER_THAN_ORANGE else ArrowSeen.UNSEEN
         if value < 0.2 * expected:
             return ArrowSeen.ABSENT
         return ArrowSeen.UNSEEN
 
-    return seen(contrast.arrow, contrast.twin), seen(contrast.twin, contrast.arrow)
+    return seen(contrast.arrow, contrast.twin, contrast.arrow_blue), seen(contrast.twin, contrast.arrow, contrast.twin_blue)
+
+
+def _beyond_ring(tri: np.ndarray, ring_out: float) -> np.ndarray:
+    """The arrow's triangle (apex first, on the x axis) cut at the ring's outer edge: the part of it outside the ring."""
+    apex, left, right = tri
+    if left[0] >= ring_out:
+        return tri
+    cut = (ring_out - apex[0]) / (left[0] - apex[0])  # along each side from the apex
+    return np.array([apex, apex + cut * (left - apex), apex + cut * (right - apex)])
 
 
 def _inscribed_radius(tri: np.ndarray) -> float:

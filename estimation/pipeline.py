@@ -340,13 +340,17 @@ class DefaultPipeline:
             # corners without a rim to check them against can fit the model a leg off.
             return self._nothing("dim frame: needs both the rim and the H or arrow", per_method)
         # Agreement before trust: the whole pad model must be where the pose puts it.
-        contrast = part_contrast(gray, fused_sim, roll, pitch, self.camera, self._pad_samples, yaw_observed)
+        contrast = part_contrast(gray, fused_sim, roll, pitch, self.camera, self._pad_samples, yaw_observed, image_bgr[:, :, 0])
         why = model_disagrees(contrast, prm.agreement_min_contrast, with_h=yaw_observed)
         if why is not None:
             return self._nothing(why, per_method)
         half_turn = None
         if yaw_observed:
             fused_sim, half_turn = self._decide_half_turn(fused_sim, contrast, yaw_meas, timestamp)
+            if half_turn != "arrow" and "corners" not in used and circle_sim is not None:
+                # The yaw came from the arrow's correlation alone, and the arrow is not where it puts it (either way
+                # round): nothing confirms that yaw (a rope across the ring pulls the correlation 80° off).
+                fused_sim, used, yaw_observed, half_turn = circle_sim, ("ellipse",), False, None
             used = tuple(m for m in used if m != "arrow") + ((half_turn,) if half_turn is not None else ())
         residual = disc.rms_px if disc is not None else 0.0
         fused_sim = self._with_systematic(fused_sim)

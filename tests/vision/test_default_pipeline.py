@@ -203,3 +203,18 @@ def test_a_yaw_fused_into_a_correlated_fit_keeps_its_covariance_positive():
     assert abs(fused.yaw - 0.1) < 0.01
     assert fused.tx < sim.tx - 0.005  # the centre moves with the yaw through their correlation
     assert fused.covariance[2, 2] < sim.covariance[2, 2]
+
+
+@pytest.mark.parametrize("x, y, z, yaw_deg", [(-0.35, 0.0, 0.8, 0.0), (-0.3, 0.05, 0.7, 10.0)])
+def test_a_pale_rope_where_the_twin_puts_the_arrow_is_not_the_arrow(render, default_pipeline, x, y, z, yaw_deg):
+    """The arrow out of view, a pale rope across the pad just where the half-turned hypothesis puts it: as bright as
+    orange, but as blue as it is bright. Read as the arrow it gave a confident pose half a turn off; the frame shows
+    the yaw modulo 180° only, so both hypotheses are reported."""
+    from drivers.simulator.render import Occluder
+
+    place = -0.27  # the twin's arrow: the arrow's part clear of the ring, half a turn round
+    rope = Occluder(((place - 0.006, -2.0), (place + 0.006, -2.0), (place + 0.006, 2.0), (place - 0.006, 2.0)), (200, 200, 200))
+    for seed in range(3):
+        image, attitude = render(x, y, z, yaw_deg=yaw_deg, seed=seed, occluders=(rope,))
+        check_ambiguous(default_pipeline.process(image, attitude), x, y, z, yaw_deg, tol_m=0.03, tol_yaw_deg=2.0)
+        default_pipeline.reset()
