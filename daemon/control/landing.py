@@ -22,15 +22,17 @@ to continue, and says why whenever it changes its mind:
   A pad briefly out of view is ridden out on the EKF's prediction while its
   std allows; there is no fixed lost-timeout.
 - ABORT: landing abandoned (operator, or battery low → land here — over the
-  deck; over the water it first follows the pad estimate back over it).
+  deck; over the water it first follows the pad estimate back over it, for a
+  bounded time). It lands on a guided descent, onto the pad when sure of it.
 - FALLBACK: too many go-arounds or the search timed out. Fly back over the
   pad's estimated position and hold there at a safe height while the
   estimate is sure enough (the pad back in view keeps it so); when it is
-  not, fly a bounded spiral about that position; after
-  ``fallback_timeout_s`` land where the drone is (PX4's precision-landing
-  fallback) once it is over the deck. Never an open-ended hover: over the
-  water the drone's own optical-flow hover holds still over the *sea* and
-  the ship sails away; the EKF's estimate sails on with the ship.
+  not, fly a bounded spiral about that position. Centred over a sure
+  estimate it lands on the pad; after ``fallback_timeout_s`` it lands in any
+  case (PX4's precision-landing fallback) once it is over the deck. Never an
+  open-ended hover: over the water the drone's own optical-flow hover holds
+  still over the *sea* and the ship sails away; the EKF's estimate sails on
+  with the ship.
 """
 
 from __future__ import annotations

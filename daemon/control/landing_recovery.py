@@ -195,7 +195,7 @@ class Recovery:
         velocity = 0.0
         if offset <= s.hold_radius_factor * landing.geometry.acceptance_radius(height):
             floor = estimate.deck_heave + s.touchdown_height - 0.05  # a little into the floor: the land command goes out on the way
-            descent.z = max(min(descent.z - s.descent_speed * dt, height_over_mean(estimate) + 0.5), floor)
+            descent.z = max(descent.z - s.descent_speed * dt, height_over_mean(estimate) - 0.5, floor)  # never 0.5 m ahead of the drone
             velocity = -s.descent_speed
         return landing.setpoints.to((descent.target[0], descent.target[1], descent.z), (0.0, 0.0, velocity))
 
