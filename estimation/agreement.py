@@ -131,7 +131,7 @@ def part_contrast(
 
     None when too little green is in view to judge anything. Without a yaw (``yaw_known`` False) only the
     green outside the ring is a reference: the rest depends on which way the H is turned. ``blue`` (the frame's
-    blue channel) adds how blue the arrow's places and the ring are: what tells orange from a pale rope.
+    blue channel) adds how blue the arrow's two places are: what tells orange from a pale rope.
     """
     f = 0.5 * (camera.fx + camera.fy)
     px_per_m = sim.scale * f
