@@ -6,7 +6,8 @@ moment of contact is calm (or after ``final_wait_max_s`` of waiting for it).
 The committed descent is flown on the PID down to ``touchdown_height``,
 sinks onto the deck once centred there and sends land on contact; drifting
 off-centre or not being down in time un-commits, back up to FINAL's hold to
-commit again.
+commit again — until ``final_budget_s`` in FINAL: the commit after that (as
+well centred as a descent must stay) is the last, and follows the deck down.
 """
 
 from __future__ import annotations
@@ -53,6 +54,11 @@ class Touchdown:
         if phase is Phase.FINAL:
             self._final_entered = t
 
+    def _over_budget(self, t: float) -> bool:
+        """``final_budget_s`` spent in FINAL by ``t``: gusts and a swell that un-commit every descent would otherwise
+        hold the drone over the pad until its battery is empty (seen once in 500 runs of the envelope)."""
+        return t - self._final_entered >= self.settings.final_budget_s
+
     def land_now(self, t: float) -> Guidance:
         """Land where the drone is: committed and the land command sent at ``t``, nothing left to decide."""
         self._committed_at = self._land_at = t
@@ -76,7 +82,10 @@ class Touchdown:
         rate_at_contact = heave_in(heave, rate, period, 0.0 if contact is None else contact)[1]
         calm_deck = abs(rate_at_contact) <= s.heave_rate_max
         waited = t - self._final_entered >= s.final_wait_max_s
-        if offset <= s.final_radius and speed <= s.final_max_speed and sure and (calm_deck or waited):
+        centred = offset <= s.final_radius and speed <= s.final_max_speed
+        if self._over_budget(t):
+            centred = offset <= self.recentre_limit  # the last commit: as well centred as the descent must stay
+        if centred and sure and (calm_deck or waited):
             deck = "deck calm at contact" if calm_deck else f"deck never calm in {s.final_wait_max_s:.0f} s"
             self._committed_at = t
             self._touchdown_z = height
@@ -124,16 +133,23 @@ class Touchdown:
             # falling away faster than the drone follows leaves it higher, and the drone's own untrimmed descent from
             # there drifts off the pad (0.49 m from 0.31 m up in a rough sea): that is the deck getting away.
             down = height is not None and height <= s.touchdown_height
-            if height is None or touching or (timed_out and (at_floor or self._sinking) and down):
+            # Committed after final_budget_s in FINAL, the descent no longer goes back up: it keeps centring and
+            # following the deck down, lands once down at touchdown_height wherever it is over the pad, and after
+            # three descent timeouts lands as it is.
+            last = self._over_budget(self._committed_at)
+            last_lands = last and (down or t - self._committed_at >= 3.0 * s.final_descent_timeout_s)
+            if height is None or touching or (timed_out and (at_floor or self._sinking) and down) or last_lands:
                 self._land_at = t
-                why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + (", on the deck" if touching else ", timed out centring")
+                why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + (
+                    ", on the deck" if touching else f", the last commit ({s.final_budget_s:.0f} s in FINAL)" if last else ", timed out centring"
+                )
                 self._note(t, f"touchdown: land command ({why})")
                 return Guidance.land()
             assert estimate is not None and offset is not None and speed is not None
-            if timed_out:
+            if timed_out and not last:
                 return self._uncommit(t, estimate, f"not down {s.final_descent_timeout_s:.0f} s after the commit (at {height:.2f} m): the deck got away")
             limit = self.recentre_limit
-            if offset > limit and not self._sinking:
+            if offset > limit and not self._sinking and not last:
                 self._recentres += 1
                 return self._uncommit(t, estimate, f"re-centring: {offset:.3f} m off-centre at {height:.2f} m (limit {limit:.2f} m, now {self.recentre_limit:.2f} m)")
             self._sinking = self._sinking or (at_floor and offset <= s.touchdown_radius and speed <= s.final_max_speed)

@@ -94,6 +94,7 @@ class LandingSettings(BaseModel):
     final_wait_max_s: float = Field(gt=0, description="s FINAL waits for a calm deck before committing anyway if all else is fine")
     final_descent_speed: float = Field(gt=0, description="m/s of the committed descent flown on the PID")
     final_descent_timeout_s: float = Field(gt=0, description="s; the committed descent lands after this at the latest if down at touchdown_height, else it goes back up to commit again")
+    final_budget_s: float = Field(gt=0, description="s in FINAL after which a commit is the last: it no longer goes back up, follows the deck down and lands at touchdown_height")
     final_max_std: float = Field(gt=0, description="m; FINAL commits only while the estimate's horizontal std is below this")
     touchdown_height: float = Field(gt=0, description="m; the committed descent sends land below this height...")
     touchdown_radius: float = Field(gt=0, description="m; ...once centred within this and still (else it holds there until the timeout)")

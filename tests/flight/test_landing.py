@@ -286,6 +286,27 @@ def test_a_committed_descent_lands_when_the_deck_meets_it_and_goes_back_up_when_
     assert "the deck got away" in planner.transitions[-1].reason and g.kind is GuidanceKind.SETPOINT  # back up, to commit again
 
 
+def test_after_its_budget_in_final_a_commit_is_the_last_and_lands(settings):
+    """Gusts and a swell that un-commit every descent (the deck getting away each time) once held a drone over the
+    pad until the run's time was up: after ``final_budget_s`` in FINAL the next commit no longer goes back up (here
+    the drone never gets down, so it lands as it is after three descent timeouts)."""
+    s = settings.landing
+    planner = landing_planner(settings, final_budget_s=20.0)
+    drone = Fake([0.0, 0.0, 1.0])
+    t, _ = run(planner, drone, 30.0, until=lambda p, g: p.phase is Phase.FINAL)
+    entered, g, uncommits = t, None, 0
+    while t - entered < 60.0 and (g is None or g.kind is not GuidanceKind.LAND):
+        was = planner.committed
+        g = planner.step(t, drone.estimate(t), LandingInputs())
+        uncommits += was and not planner.committed
+        if g.kind is GuidanceKind.SETPOINT and not planner.committed:
+            drone.position[2] = g.setpoint.position[2]  # holds FINAL's height; committed, it never gets down (the deck falls away)
+        t += DT
+    assert uncommits >= 2  # it did go back up before the budget ran out...
+    assert g.kind is GuidanceKind.LAND and 20.0 <= t - entered <= 20.0 + s.final_wait_max_s + 3.0 * s.final_descent_timeout_s + 1.0  # ...then landed
+    assert "the last commit (20 s in FINAL)" in planner.transitions[-1].reason
+
+
 def test_a_committed_descent_timed_out_at_the_floor_lands_only_when_the_drone_is_down_there(settings):
     s = settings.landing
     for left_at, lands in ((s.touchdown_height - 0.02, True), (s.touchdown_height + 0.2, False)):
