@@ -135,9 +135,9 @@ class Touchdown:
             down = height is not None and height <= s.touchdown_height
             # Committed after final_budget_s in FINAL, the descent no longer goes back up: it keeps centring and
             # following the deck down, lands once down at touchdown_height wherever it is over the pad, and after
-            # three descent timeouts lands as it is.
+            # last_commit_timeout_s lands as it is.
             last = self._over_budget(self._committed_at)
-            last_lands = last and (down or t - self._committed_at >= 3.0 * s.final_descent_timeout_s)
+            last_lands = last and (down or t - self._committed_at >= s.last_commit_timeout_s)
             if height is None or touching or (timed_out and (at_floor or self._sinking) and down) or last_lands:
                 self._land_at = t
                 why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + (

@@ -95,6 +95,7 @@ class LandingSettings(BaseModel):
     final_descent_speed: float = Field(gt=0, description="m/s of the committed descent flown on the PID")
     final_descent_timeout_s: float = Field(gt=0, description="s; the committed descent lands after this at the latest if down at touchdown_height, else it goes back up to commit again")
     final_budget_s: float = Field(gt=0, description="s in FINAL after which a commit is the last: it no longer goes back up, follows the deck down and lands at touchdown_height")
+    last_commit_timeout_s: float = Field(gt=0, description="s after the last commit before it lands as it is, down at touchdown_height or not")
     final_max_std: float = Field(gt=0, description="m; FINAL commits only while the estimate's horizontal std is below this")
     touchdown_height: float = Field(gt=0, description="m; the committed descent sends land below this height...")
     touchdown_radius: float = Field(gt=0, description="m; ...once centred within this and still (else it holds there until the timeout)")

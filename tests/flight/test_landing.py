@@ -289,7 +289,7 @@ def test_a_committed_descent_lands_when_the_deck_meets_it_and_goes_back_up_when_
 def test_after_its_budget_in_final_a_commit_is_the_last_and_lands(settings):
     """Gusts and a swell that un-commit every descent (the deck getting away each time) once held a drone over the
     pad until the run's time was up: after ``final_budget_s`` in FINAL the next commit no longer goes back up (here
-    the drone never gets down, so it lands as it is after three descent timeouts)."""
+    the drone never gets down, so it lands as it is after ``last_commit_timeout_s``)."""
     s = settings.landing
     planner = landing_planner(settings, final_budget_s=20.0)
     drone = Fake([0.0, 0.0, 1.0])
@@ -303,7 +303,7 @@ def test_after_its_budget_in_final_a_commit_is_the_last_and_lands(settings):
             drone.position[2] = g.setpoint.position[2]  # holds FINAL's height; committed, it never gets down (the deck falls away)
         t += DT
     assert uncommits >= 2  # it did go back up before the budget ran out...
-    assert g.kind is GuidanceKind.LAND and 20.0 <= t - entered <= 20.0 + s.final_wait_max_s + 3.0 * s.final_descent_timeout_s + 1.0  # ...then landed
+    assert g.kind is GuidanceKind.LAND and 20.0 <= t - entered <= 20.0 + s.final_wait_max_s + s.last_commit_timeout_s + 1.0  # ...then landed
     assert "the last commit (20 s in FINAL)" in planner.transitions[-1].reason
 
 
