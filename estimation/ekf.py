@@ -412,16 +412,22 @@ class PadEkf:
             self._x, self._p = self._predicted(self._x, self._p, max(dt, 0.0), delta_yaw)
         self._t = max(self._t, t)
 
-    def _update(self, z: np.ndarray, hx: np.ndarray, h: np.ndarray, r: np.ndarray, gate: float, angle_rows: tuple[int, ...] = ()) -> bool:
-        assert self._x is not None
+    def _innovation(self, z: np.ndarray, hx: np.ndarray, h: np.ndarray, r: np.ndarray, angle_rows: tuple[int, ...] = ()) -> tuple[np.ndarray, np.ndarray] | None:
+        """The innovation (angles wrapped) and its inverse covariance; None when that is not invertible."""
         y = z - hx
         for row in angle_rows:
             y[row] = wrap_angle(float(y[row]))
-        s = h @ self._p @ h.T + r
         try:
-            s_inv = np.linalg.inv(s)
+            return y, np.linalg.inv(h @ self._p @ h.T + r)
         except np.linalg.LinAlgError:
+            return None
+
+    def _update(self, z: np.ndarray, hx: np.ndarray, h: np.ndarray, r: np.ndarray, gate: float, angle_rows: tuple[int, ...] = ()) -> bool:
+        assert self._x is not None
+        innovation = self._innovation(z, hx, h, r, angle_rows)
+        if innovation is None:
             return False
+        y, s_inv = innovation
         if float(y @ s_inv @ y) > gate:
             return False
         k = self._p @ h.T @ s_inv
@@ -626,14 +632,11 @@ class PadEkf:
 
     def _vision_distance(self, fix: VisionFix) -> float:
         """The fix's Mahalanobis² distance from the filter's prediction (infinite when not invertible)."""
-        z, hx, h, r, angle_rows = self._vision_model(fix)
-        y = z - hx
-        for row in angle_rows:
-            y[row] = wrap_angle(float(y[row]))
-        try:
-            return float(y @ np.linalg.solve(h @ self._p @ h.T + r, y))
-        except np.linalg.LinAlgError:
+        innovation = self._innovation(*self._vision_model(fix))
+        if innovation is None:
             return math.inf
+        y, s_inv = innovation
+        return float(y @ s_inv @ y)
 
     def _vision_model(self, fix: VisionFix) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]:
         """The full fix's measurement: (z, h(x), H, R, the rows that are angles)."""

@@ -162,9 +162,7 @@ class Recovery:
             return landing.setpoints.to((0.0, 0.0, z))
         shown_std, shown_limit = compared(std, s.fallback_max_std)
         self._note(t, "to-deck search", f"over the deck only with probability {over:.2f} and the estimate std {shown_std} m above {shown_limit} m: bounded search about the pad estimate")
-        landing.spiral.begin(t)
-        dx, dy = landing.spiral.offset(t)
-        return landing.setpoints.to((dx, dy, z), look=True)
+        return self._sweep(t, z)
 
     def _begin_descent(self, t: float, estimate: FusedEstimate, over: float | None) -> _GuidedDescent:
         s, landing = self.settings, self._landing
@@ -221,10 +219,15 @@ class Recovery:
         self._centred_since = None
         shown_std, shown_limit = compared(std, s.fallback_max_std)
         self._note(t, "search", f"estimate std {shown_std} m above {shown_limit} m: bounded search about the pad estimate")
+        landing.ramp.reset()
+        return self._sweep(t, self._fallback_z)
+
+    def _sweep(self, t: float, z: float) -> Guidance:
+        """FALLBACK's and ABORT's bounded spiral about the pad estimate, at height ``z``, looking ahead."""
+        landing = self._landing
         landing.spiral.begin(t)
         dx, dy = landing.spiral.offset(t)
-        landing.ramp.reset()
-        return landing.setpoints.to((dx, dy, self._fallback_z), look=True)
+        return landing.setpoints.to((dx, dy, z), look=True)
 
     def _centred_over_sure_pad(self, t: float, estimate: FusedEstimate) -> bool:
         """FALLBACK's hold centred (within the acceptance radius) over an estimate sure enough to descend on, for
