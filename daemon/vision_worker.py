@@ -54,6 +54,7 @@ class VisionWorkerSettings(BaseModel):
     restart_delay_s: float = Field(ge=0.0, le=10.0, description="pause before restarting a dead worker")
     start_timeout_s: float = Field(gt=0.0, description="how long a new worker may take to import and build its pipeline")
     nice: int = Field(ge=0, le=19, description="CPU niceness added to the worker: a saturated pipeline must never starve control or the emergency stop")
+    opencv_threads: int = Field(ge=1, le=64, description="OpenCV's thread pool in the worker: its helper threads cost CPU the daemon and the e-stop need")
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,12 +109,14 @@ PipelineFactory = Callable[[], Any]
 # --------------------------------------------------------------------------- child side
 
 
-def _child_main(factory: PipelineFactory, shm_name: str, doorbell: mp.connection.Connection, results: mp.connection.Connection, jpeg_quality: int, annotate: bool, nice: int) -> None:
+def _child_main(factory: PipelineFactory, shm_name: str, doorbell: mp.connection.Connection, results: mp.connection.Connection, settings: VisionWorkerSettings) -> None:
     import cv2
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when we stop
-    if nice:
-        os.nice(nice)
+    if settings.nice:
+        os.nice(settings.nice)
+    cv2.setNumThreads(settings.opencv_threads)
+    jpeg_quality, annotate = settings.jpeg_quality, settings.annotate
     shm = shared_memory.SharedMemory(name=shm_name)
     try:
         pipeline = factory()
@@ -282,7 +285,7 @@ class VisionWorker:
         self._inbox = bytearray()
         process = self._context.Process(
             target=_child_main,
-            args=(self._factory, self._shm.name, doorbell_r, results_w, self._settings.jpeg_quality, self._settings.annotate, self._settings.nice),
+            args=(self._factory, self._shm.name, doorbell_r, results_w, self._settings),
             name="helideck-vision",
             daemon=True,
         )

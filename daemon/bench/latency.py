@@ -32,7 +32,7 @@ import numpy as np
 DURATION_S = 20.0
 SETTLE_S = 3.0  # after the set-point: the EKF and the hover settle before samples count
 HOVER = 'name = "latency-hover"\ndescription = "Hovering 1.2 m over the pad for the latency bench."\n[start]\nposition = [0.0, 0.0, 1.2]\nflying = true\n'
-SIM_NICE = 10  # the simulator stands in for the drone, whose computing is not ours
+SIM_NICE = 19  # the simulator stands in for the drone, whose computing is not ours
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

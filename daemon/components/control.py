@@ -43,16 +43,21 @@ class TickSchedule:
     stall longer than a period the schedule restarts from now instead of
     catching up in a burst. A tick woken early (a fix, a command) moves the
     next scheduled one a full period after itself. No tick comes sooner than
-    ``min_interval`` after the previous one.
+    ``min_interval`` after the previous one, except one that acts on a new fix
+    after a tick that carried none: fixes come at most one per camera frame,
+    so they cannot storm the loop, and the bound's wait was the largest part
+    of a fix's way to its command (8 ms in 1 fix of 50, ``bench latency``).
     """
 
     def __init__(self, rate_hz: float, max_hz: float, start_t: float) -> None:
         self.period = 1.0 / rate_hz
         self.min_interval = 1.0 / max(max_hz, rate_hz)
         self.next_t = start_t
+        self._last_carried_fix = False
 
-    def ticked(self, t: float, now: float) -> float:
+    def ticked(self, t: float, now: float, carried_fix: bool = False) -> float:
         """The tick that began at ``t`` is done (it is ``now``): returns when the next scheduled tick is due."""
+        self._last_carried_fix = carried_fix
         if t >= self.next_t - TIMER_SLACK_S:
             self.next_t += self.period
             if self.next_t < now - self.period:
@@ -61,8 +66,10 @@ class TickSchedule:
             self.next_t = t + self.period
         return self.next_t
 
-    def earliest(self, last_t: float) -> float:
-        """No tick before this, whatever wakes the loop."""
+    def earliest(self, last_t: float, fix_waiting: bool = False) -> float:
+        """No tick before this, whatever wakes the loop; a new fix after a tick without one, at once."""
+        if fix_waiting and not self._last_carried_fix:
+            return last_t
         return last_t + self.min_interval
 
 
@@ -143,16 +150,16 @@ class ControlLoop:
             await self.apply(actions, t)
             self._events.collect_core_transitions()
             self._recording.record_estimates(self._core, t)
-            await self._wait(schedule.ticked(t, self._now()), schedule.earliest(t))
+            await self._wait(schedule, schedule.ticked(t, self._now(), carried_fix=fix is not None), t)
 
-    async def _wait(self, next_t: float, earliest_t: float) -> None:
-        """Until the next scheduled tick or a wake-up, but never before ``earliest_t``."""
+    async def _wait(self, schedule: TickSchedule, next_t: float, last_t: float) -> None:
+        """Until the next scheduled tick or a wake-up, but never before the schedule's earliest."""
         # asyncio.timeout, not wait_for: 3.11's wait_for swallows a cancel that arrives as the wake-up does,
         # and this loop then never ends (the daemon's close hung on it).
         with contextlib.suppress(TimeoutError):
             async with asyncio.timeout(max(next_t - self._now(), 0.0)):
                 await self._wake.wait()
-        early = earliest_t - self._now()
+        early = schedule.earliest(last_t, fix_waiting=self._wake_on_fix and self._pending_fix is not None) - self._now()
         if early > 0.0:
             await asyncio.sleep(early)
 

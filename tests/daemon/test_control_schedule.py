@@ -37,6 +37,15 @@ def test_a_woken_tick_moves_the_next_scheduled_one_a_period_after_itself():
     assert schedule.earliest(woken) == pytest.approx(woken + 1.0 / MAX_HZ)
 
 
+def test_a_new_fix_after_a_tick_without_one_is_acted_on_at_once():
+    schedule = TickSchedule(RATE_HZ, MAX_HZ, start_t=0.0)
+    schedule.ticked(0.0, 0.001)  # a scheduled tick, no fix in it
+    assert schedule.earliest(0.0, fix_waiting=True) == pytest.approx(0.0)
+    assert schedule.earliest(0.0) == pytest.approx(1.0 / MAX_HZ), "a command wake-up still waits for the bound"
+    schedule.ticked(0.002, 0.003, carried_fix=True)
+    assert schedule.earliest(0.002, fix_waiting=True) == pytest.approx(0.002 + 1.0 / MAX_HZ), "fix after fix: the bound holds"
+
+
 def test_the_rate_bound_is_never_below_the_control_rate():
     assert TickSchedule(RATE_HZ, 10.0, start_t=0.0).earliest(1.0) == pytest.approx(1.0 + PERIOD)
 
