@@ -134,11 +134,12 @@ class Touchdown:
             # there drifts off the pad (0.49 m from 0.31 m up in a rough sea): that is the deck getting away.
             down = height is not None and height <= s.touchdown_height
             # Committed after final_budget_s in FINAL, the descent no longer goes back up: it keeps centring and
-            # following the deck down, lands once down at touchdown_height wherever it is over the pad, and after
-            # last_commit_timeout_s lands as it is.
+            # following the deck down, lands once down at touchdown_height and within the re-centre limit (gusts
+            # pushed one 0.63 m off on its way down), and after last_commit_timeout_s lands as it is.
             last = self._over_budget(self._committed_at)
-            last_lands = last and (down or t - self._committed_at >= s.last_commit_timeout_s)
-            if height is None or touching or (timed_out and (at_floor or self._sinking) and down) or last_lands:
+            centred_enough = offset is not None and offset <= self.recentre_limit
+            last_lands = last and ((down and centred_enough) or t - self._committed_at >= s.last_commit_timeout_s)
+            if height is None or touching or (timed_out and not last and (at_floor or self._sinking) and down) or last_lands:
                 self._land_at = t
                 why = "no estimate" if height is None else f"height {height:.2f} m, centred {offset:.3f} m" + (
                     ", on the deck" if touching else f", the last commit ({s.final_budget_s:.0f} s in FINAL)" if last else ", timed out centring"

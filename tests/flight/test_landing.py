@@ -307,6 +307,25 @@ def test_after_its_budget_in_final_a_commit_is_the_last_and_lands(settings):
     assert "the last commit (20 s in FINAL)" in planner.transitions[-1].reason
 
 
+def test_the_last_commit_down_at_the_floor_but_pushed_off_centre_holds_there_until_centred(settings):
+    """Gusts once pushed a last commit 0.63 m off on its way down, and it landed there once down: it now holds
+    at the floor, centring, while beyond the re-centre limit (until ``last_commit_timeout_s``)."""
+    s = settings.landing
+    planner = landing_planner(settings, final_budget_s=1e-3)  # every commit after FINAL's first tick is the last
+    drone = Fake([0.0, 0.0, 1.0])
+    t, g = run(planner, drone, 30.0, until=lambda p, g: p.committed)  # on entering FINAL: not yet the last
+    drone.position[0] = 0.5
+    t, g = run(planner, drone, 30.0, t0=t, until=lambda p, g: not p.committed)
+    t, g = run(planner, drone, 30.0, t0=t, until=lambda p, g: p.committed)  # the last
+    drone.position = np.array([planner.touchdown.recentre_limit + 0.3, 0.0, s.touchdown_height - 0.02])
+    assert s.last_commit_timeout_s > s.final_descent_timeout_s + 1.0
+    t, g = run(planner, drone, s.final_descent_timeout_s + 1.0, t0=t, follow=False)  # past a commit's usual timeout
+    assert g.kind is GuidanceKind.SETPOINT and planner.committed, "down but off the pad: hold at the floor, still committed"
+    drone.position = np.array([0.02, 0.0, s.touchdown_height - 0.02])
+    _, g = run(planner, drone, 0.2, t0=t, follow=False, until=lambda p, g: g.kind is GuidanceKind.LAND)
+    assert g.kind is GuidanceKind.LAND and "the last commit" in planner.transitions[-1].reason
+
+
 def test_a_committed_descent_timed_out_at_the_floor_lands_only_when_the_drone_is_down_there(settings):
     s = settings.landing
     for left_at, lands in ((s.touchdown_height - 0.02, True), (s.touchdown_height + 0.2, False)):
