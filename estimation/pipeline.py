@@ -339,6 +339,10 @@ class DefaultPipeline:
             # In amplified noise neither half is enough alone: a ragged rim mis-sizes the pad, and the H's
             # corners without a rim to check them against can fit the model a leg off.
             return self._nothing("dim frame: needs both the rim and the H or arrow", per_method)
+        if normalised.noisy and len(disc.edge_px) < prm.dim_noisy_min_rim_points:
+            # A few rim points in noise can outline any blob: dusk's dark outer green lost, a rim fitted round the
+            # H's half-size (8.7 m for 4.6 m, 13σ) once passed every other check.
+            return self._nothing(f"dim frame: rim of {len(disc.edge_px)} points", per_method)
         # Agreement before trust: the whole pad model must be where the pose puts it.
         contrast = part_contrast(gray, fused_sim, roll, pitch, self.camera, self._pad_samples, yaw_observed, image_bgr[:, :, 0])
         why = model_disagrees(contrast, prm.agreement_min_contrast, with_h=yaw_observed)
@@ -347,9 +351,11 @@ class DefaultPipeline:
         half_turn = None
         if yaw_observed:
             fused_sim, half_turn = self._decide_half_turn(fused_sim, contrast, yaw_meas, timestamp)
-            if half_turn != "arrow" and "corners" not in used and circle_sim is not None:
+            weak_match = yaw_meas is not None and yaw_meas.peak < prm.yaw_only_min_peak
+            if (half_turn != "arrow" or weak_match) and "corners" not in used and circle_sim is not None:
                 # The yaw came from the arrow's correlation alone, and the arrow is not where it puts it (either way
-                # round): nothing confirms that yaw (a rope across the ring pulls the correlation 80° off).
+                # round), or the pattern matched too little of itself there: nothing confirms that yaw (a rope across
+                # the ring pulls the correlation 80° off; a sliver of the pad in view, or blur, matched 0.35 at 140°).
                 fused_sim, used, yaw_observed, half_turn = circle_sim, ("ellipse",), False, None
             used = tuple(m for m in used if m != "arrow") + ((half_turn,) if half_turn is not None else ())
         residual = disc.rms_px if disc is not None else 0.0
@@ -416,7 +422,8 @@ class DefaultPipeline:
         everywhere (blur, compression, colour bleeding at the rim) does not average out over many points.
 
         A common radial shift scales the pad by ``bias / radius_px``; a common sideways one moves its centre by
-        ``bias`` pixels; turning the pattern by it costs ``bias / arm_px`` radians (the H's half size in pixels).
+        ``bias`` pixels; turning the pattern by it costs ``bias / arm_px`` radians (the H's half size in pixels),
+        and no yaw is known better than ``yaw_sigma_floor_deg`` (close above the pad, where ``arm_px`` is large).
         """
         bias = self.params.edge_bias_px
         radius_px = sim.scale * self.pad.disc_radius * self.focal
@@ -424,7 +431,7 @@ class DefaultPipeline:
         cov[0, 0] += (sim.scale * bias / max(radius_px, 1e-9)) ** 2 + (sim.scale * self.params.scale_sigma_rel) ** 2
         arm_px = sim.scale * self._h_arm * self.focal  # the H's corners are what turn the pattern when there are any
         if cov[1, 1] < 1.0:  # a yaw that was measured (an unknown one already spans the circle)
-            cov[1, 1] += (bias / max(arm_px, 1e-9)) ** 2
+            cov[1, 1] += (bias / max(arm_px, 1e-9)) ** 2 + math.radians(self.params.yaw_sigma_floor_deg) ** 2
         cov[2, 2] += (bias / self.focal) ** 2
         cov[3, 3] += (bias / self.focal) ** 2
         return Similarity(sim.scale, sim.yaw, sim.tx, sim.ty, cov, sim.rms)

@@ -60,6 +60,7 @@ class DefaultVisionSettings(BaseModel):
     edge_points_max: int = Field(ge=16, description="edge points kept for the fit (evenly subsampled)")
     edge_outlier_px: float = Field(gt=0, description="edge points farther than this from the fitted disc are dropped")
     half_turn_vote_margin: float = Field(ge=0, le=1, description="the arrow too small to sample, the yaw correlation's vote decides the half-turn only by this margin over its twin")
+    yaw_only_min_peak: float = Field(ge=0, le=1, description="a yaw from the pattern's correlation alone (no H corners) is reported only when the correlation peaks at least this high (1: a perfect match)")
     min_border_inside: float = Field(ge=0, le=1, description="share of the green's outline along the view's border that must lie inside the fitted disc (the disc runs on beyond the view there): a circle fitted to a sliver in a corner is smaller")
     corner_window_px: int = Field(ge=1, description="cornerSubPix half window")
     corner_outlier_px: float = Field(gt=0, description="RANSAC inlier threshold for point features")
@@ -69,6 +70,7 @@ class DefaultVisionSettings(BaseModel):
     corner_sigma_px: float = Field(gt=0, description="noise of one refined corner")
     scale_sigma_rel: float = Field(ge=0, lt=1, description="relative error of the pad's apparent size that every fix shares, however many pixels it rests on")
     edge_bias_px: float = Field(ge=0, description="px; the localisation error all of a frame's edges and corners share (blur, compression), which many points do not average out")
+    yaw_sigma_floor_deg: float = Field(ge=0, le=10, description="no measured yaw is known better than this (adds in quadrature)")
     yaw_min_disc_radius_px: float = Field(gt=0, description="below this the arrow is not resolvable")
     yaw_bins: int = Field(ge=36, description="angular resolution of the yaw correlation")
     agreement_min_contrast: float = Field(
@@ -80,6 +82,7 @@ class DefaultVisionSettings(BaseModel):
     dim_max_gain: float = Field(ge=1, description="the largest brightness gain a dim frame gets")
     dim_fade: float = Field(ge=0, lt=1, description="the gain fades in over this fraction of dim_below_dn under it, so that it never jumps between neighbouring frames")
     dim_noisy_gain: float = Field(ge=1, description="above this gain a dim frame is noisy: it is 3×3 box-filtered first (amplified noise scatters a dark pixel's hue) and only a fix with both the rim and the H or arrow is reported")
+    dim_noisy_min_rim_points: int = Field(ge=12, description="fewest rim points a noisy frame's fix may rest on")
     adaptive: AdaptiveColourSettings
 
 

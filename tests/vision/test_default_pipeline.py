@@ -11,6 +11,7 @@ import pytest
 
 from drivers.simulator.render import Lighting
 from estimation.hsv import segment, to_hsv
+from estimation.pipeline import build_pipeline
 from tests.vision.conftest import yaw_error_deg
 
 
@@ -55,8 +56,6 @@ def test_tilt_is_compensated_from_the_attitude(render, default_pipeline, setting
     image, attitude = render(x, y, z, roll, pitch, yaw_deg=-40.0, seed=3)
     check(default_pipeline.process(image, attitude, 0.0), x, y, z, -40.0, max(0.004, 0.002 * z), 1.0)
     # The same frame read as if level is wrong by about z·tan(tilt): the tilt compensation is what fixes it.
-    from estimation.pipeline import build_pipeline
-
     level = build_pipeline("default", settings.vision, settings.pad, camera).process(image, (0.0, 0.0), 0.0).estimate
     assert level is not None
     # Read as level, the pad's place relative to the body (which every kind of estimate reports) is wrong.
@@ -218,3 +217,16 @@ def test_a_pale_rope_where_the_twin_puts_the_arrow_is_not_the_arrow(render, defa
         image, attitude = render(x, y, z, yaw_deg=yaw_deg, seed=seed, occluders=(rope,))
         check_ambiguous(default_pipeline.process(image, attitude), x, y, z, yaw_deg, tol_m=0.03, tol_yaw_deg=2.0)
         default_pipeline.reset()
+
+
+def test_a_yaw_from_a_weak_correlation_alone_is_not_reported(render, settings, camera):
+    """High up the yaw comes from the pattern's correlation alone (no H corners); a sliver of the pad in view, or
+    blur, once matched 0.35 at 140° off, 50σ: a correlation peaking under ``yaw_only_min_peak`` leaves the frame
+    relative (the rim's position, no yaw)."""
+    image, attitude = render(0.3, -0.2, 7.0, yaw_deg=30.0, seed=1)
+    found = build_pipeline("default", settings.vision, settings.pad, camera).process(image, attitude, 0.0).estimate
+    assert found.kind == "pose" and "corners" not in found.methods
+    assert abs(math.degrees(math.remainder(found.yaw - math.radians(30.0), 2 * math.pi))) < 5.0
+    strict = settings.vision.model_copy(update={"default": settings.vision.default.model_copy(update={"yaw_only_min_peak": 1.0})})
+    weak = build_pipeline("default", strict, settings.pad, camera).process(image, attitude, 0.0).estimate
+    assert weak is not None and weak.kind == "relative" and weak.yaw is None

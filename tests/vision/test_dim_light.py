@@ -51,6 +51,18 @@ def test_dusk_dark_pad_is_found_within_its_sigma(render, default_pipeline, setti
     assert abs(math.degrees(math.remainder(est.yaw - math.radians(25.0), 2 * math.pi))) < 5.0
 
 
+def test_a_noisy_frame_rests_on_a_rim_of_enough_points(render, settings, camera):
+    """In dusk noise a rim of a few points can outline any blob (one round the H's half-size passed every other
+    check, 13σ off): below ``dim_noisy_min_rim_points`` a noisy frame reports nothing, and says why."""
+    from estimation.pipeline import build_pipeline
+
+    image, attitude = render(0.1, -0.05, 2.0, yaw_deg=25.0, seed=3, lighting=Lighting(exposure=0.25, gamma=1.5), effects=CameraEffects(noise_sigma=3.0))
+    vision = settings.vision.model_copy(update={"default": settings.vision.default.model_copy(update={"dim_noisy_min_rim_points": 100_000})})
+    result = build_pipeline("default", vision, settings.pad, camera).process(image, attitude, 0.0)
+    assert result.estimate is None and result.note.startswith("dim frame: rim of ")
+    assert build_pipeline("default", settings.vision, settings.pad, camera).process(image, attitude, 0.0).estimate is not None
+
+
 def test_dusk_sea_and_deck_give_nothing(scene, camera, settings, default_pipeline):
     from estimation.frames import body_to_pad
 
