@@ -56,7 +56,8 @@ def spread(values_s: list[float]) -> dict:
     return {"n": int(ms.size), "p50_ms": round(float(np.median(ms)), 2), "p99_ms": round(float(np.percentile(ms, 99)), 2), "max_ms": round(float(ms.max()), 2)}
 
 
-async def measure(settings, config_path: str | None, duration_s: float, modes: list[str]) -> dict:  # noqa: ANN001
+async def measure(settings, config_path: str | None, duration_s: float, modes: list[str], sim_nice: int = SIM_NICE) -> dict:  # noqa: ANN001, E501
+    """Both scheduling modes, each against a simulator of its own run at ``sim_nice``."""
     from daemon.sim_process import SimulatorProcess
 
     unknown = set(modes) - {"on_fix", "ticks"}
@@ -68,7 +69,7 @@ async def measure(settings, config_path: str | None, duration_s: float, modes: l
         scenario.write_text(HOVER)
         results = {}
         for mode in modes:  # a fresh simulator each, so both start from the same hover
-            async with SimulatorProcess(config_path, scenario=str(scenario), nice=SIM_NICE) as sim:
+            async with SimulatorProcess(config_path, scenario=str(scenario), nice=sim_nice) as sim:
                 results[mode] = await _measure_mode(settings, sim, mode == "on_fix", duration_s)
     return {
         "what": "frame arrival at the driver -> first PCMD computed with its fix (the keep-alive sends it within 1/keepalive_hz)",

@@ -55,7 +55,9 @@ def test_the_rate_bound_is_never_below_the_control_rate():
 async def test_latency_bench_reports_each_stage_and_a_bounded_control_rate(settings):
     from daemon.bench.latency import measure
 
-    figures = await measure(settings, None, 4.0, ["on_fix", "ticks"])
+    # The simulator at the usual nice 10, not the bench's 19: on a busy test machine 19 starved it past the
+    # driver's 2 s command timeout (this test checks what the bench reports, not how fast the machine is).
+    figures = await measure(settings, None, 4.0, ["on_fix", "ticks"], sim_nice=10)
     print(figures)
     assert len(figures["load_average_1_5_15"]["before"]) == 3 and figures["cpus"] >= 1
     for mode in ("on_fix", "ticks"):

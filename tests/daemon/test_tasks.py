@@ -8,19 +8,20 @@ import logging
 import pytest
 
 from daemon.components import tasks as tasks_module
-from daemon.components.control import ControlLoop
+from daemon.components.control import ControlLoop, TickSchedule
 from daemon.components.tasks import TaskSupervisor
 
 
 async def test_the_control_loops_wait_ends_on_a_cancel_that_arrives_with_a_wake_up() -> None:
     # Python 3.11's wait_for returned normally when the wake-up and the cancel came in one loop turn: the
     # control loop then ticked on for ever and the daemon's close hung (a 180 s timeout in CI).
-    control = ControlLoop.__new__(ControlLoop)  # only the wait's two attributes are needed
+    control = ControlLoop.__new__(ControlLoop)  # only the wait's attributes are needed
     control._wake = asyncio.Event()
     control._now = asyncio.get_running_loop().time
+    control._wake_on_fix, control._pending_fix = True, None
     for _ in range(20):
         now = control._now()
-        waiting = asyncio.create_task(control._wait(now + 10.0, now))
+        waiting = asyncio.create_task(control._wait(TickSchedule(30.0, 120.0, now), now + 10.0, now))
         await asyncio.sleep(0)
         control._wake.set()
         waiting.cancel()
