@@ -128,8 +128,8 @@ def run(args: argparse.Namespace) -> dict:
         raise CommandError(f"unknown light condition(s) {', '.join(unknown)}; known: {', '.join(conditions)}")
     sensors = settings.sim.sensors
     out: dict = {"conditions": {}, "seed": args.seed, "pipeline": args.pipeline, "frames_per_condition": args.frames}
-    for k, name in enumerate(names):
-        rng = np.random.default_rng([args.seed, k])
+    for name in names:
+        rng = np.random.default_rng([args.seed, list(conditions).index(name)])  # a subset draws the full run's frames
         scores = _Scores()
         for _ in range(args.frames):
             frame = _frame(rng, scene, camera, settings, conditions[name], sensors)

@@ -20,5 +20,13 @@ def test_study_shape_and_no_detection_without_the_pad():
     assert "| noon |" in calibration.markdown(result)
 
 
+def test_a_subset_of_conditions_draws_the_frames_the_full_study_does():
+    """``--conditions X`` repeats X's figures of the full run (its frames were once keyed by X's place in the subset)."""
+    common = dict(frames=3, negatives=0, seed=2, pipeline="default", config=None)
+    alone = calibration.run(argparse.Namespace(conditions="hard_shadow", **common))["conditions"]["hard_shadow"]
+    among = calibration.run(argparse.Namespace(conditions="noon,hard_shadow", **common))["conditions"]["hard_shadow"]
+    assert alone == among
+
+
 def test_every_light_condition_is_listed():
     assert len(calibration._conditions()) >= 6
