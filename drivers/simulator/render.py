@@ -35,6 +35,7 @@ from estimation.geometry import PadGeometry
 
 BorderMode = Literal["transparent", "wrap", "constant"]
 _BORDERS = {"transparent": cv2.BORDER_TRANSPARENT, "wrap": cv2.BORDER_WRAP, "constant": cv2.BORDER_CONSTANT}
+_NOISE_BANKS_KEPT = 4  # a study draws σ per frame: one 6 MB bank per σ kept grew one process to 7 GB
 
 
 # --------------------------------------------------------------------------- poses and planes
@@ -571,6 +572,8 @@ class Scene:
             bank_rng = np.random.default_rng(12345)
             noise = bank_rng.normal(0.0, effects.noise_sigma, (effects.noise_bank, h + 32, w + 32, 3))
             bank = (np.clip(noise, 0, 255).astype(np.uint8), np.clip(-noise, 0, 255).astype(np.uint8))
+            while len(self._noise_cache) >= _NOISE_BANKS_KEPT:
+                self._noise_cache.pop(next(iter(self._noise_cache)))  # the oldest: drawn again from its seed if needed
             self._noise_cache[key] = bank
         k = int(rng.integers(effects.noise_bank))
         dy, dx = (int(i) for i in rng.integers(0, 32, size=2))

@@ -174,6 +174,20 @@ def test_effects_change_the_image_reproducibly(scene, settings):
     assert covered[centre[1], centre[0]].max() < 60
 
 
+def test_noise_of_many_strengths_keeps_a_bounded_cache_and_draws_the_same(settings):
+    """The calibration study draws a noise σ per frame: a bank kept for every σ grew one process to 7 GB.
+    Only a few are kept, and one dropped and drawn again is the same noise."""
+    scene = Scene.build(settings.pad)
+    camera = settings.camera("sim")
+    body = np.array([0.0, 0.0, 2.0])
+    first = scene.render(camera, body, np.eye(3), effects=CameraEffects(noise_sigma=1.5), rng=np.random.default_rng(3))
+    for sigma in np.linspace(2.0, 4.0, 12):
+        scene.render(camera, body, np.eye(3), effects=CameraEffects(noise_sigma=float(sigma)), rng=np.random.default_rng(0))
+    assert len(scene._noise_cache) <= 4
+    again = scene.render(camera, body, np.eye(3), effects=CameraEffects(noise_sigma=1.5), rng=np.random.default_rng(3))
+    assert np.array_equal(first, again)
+
+
 def test_sea_moves_and_ship_tilt_moves_the_sea(scene, settings):
     camera = settings.camera("sim")
     body = np.array([0.0, 0.0, 9.0])
