@@ -11,6 +11,8 @@ colour box. A part narrower than a few pixels, or out of view, is not judged.
 The arrow is what tells the H's two half-turns apart: under the right
 hypothesis it is bright where predicted, under the other the same place is
 green. :func:`half_turn_evidence` says which, or that the frame cannot tell.
+Bright is not enough: a tan rope is as bright and as orange as the arrow, so
+the arrow must also stand alone, with green all round it but for the ring.
 """
 
 from __future__ import annotations
@@ -34,12 +36,16 @@ _ONE_SIDED_FOUND = 0.65  # share of the expected contrast that finds the arrow w
 _BRIGHTER_THAN_ORANGE = 2.5  # beyond this many times the expected contrast it is white or glare (correct arrows ≤ 1.7)
 _BLUER_THAN_ORANGE = 0.6  # blue step per brightness step over the green beyond this: white or a pale rope (≈ 1.3), not
                           # orange (≈ 0; correct arrows ≤ 0.51 in every light of the calibration, a rope 0.65–1.35)
+_HALO_CLEARANCE_M = 0.03  # the circle round the arrow's place that must be green lies this far beyond the arrow
+_HALO_MIN_CLEARANCE_PX = 2.5  # closer than this in the image, blur puts the arrow itself on the circle: not judged
+_HALO_RING_MARGIN_M = 0.01  # circle points this near the ring's edges see the ring (which the arrow sits on): skipped
 
 
 class ArrowSeen(str, Enum):
     FOUND = "found"  # bright where this hypothesis puts the arrow
     ABSENT = "absent"  # in view, resolvable, and green there
     UNSEEN = "unseen"  # out of view or too small to judge
+    UNCLEAR = "unclear"  # bright there, but not as the arrow is: far brighter, blue, or part of a line across it
 
 
 @dataclass(frozen=True)
@@ -53,6 +59,7 @@ class PadSamples:
     arrow: np.ndarray
     arrow_twin_green: np.ndarray  # green at the arrow's place turned by half a turn
     arrow_ref: np.ndarray  # green right beside the arrow: the same light falls on both (a shadow edge may cross the pad)
+    arrow_halo: np.ndarray  # a circle round the arrow, clear of it and of the ring: green, unless a line crosses there
     widths: dict[str, float]
 
     @staticmethod
@@ -84,6 +91,12 @@ class PadSamples:
         side = np.radians(np.array([-1.0, 1.0])) * np.degrees(2.2 * half_base / centroid[0])
         arrow_ref = np.vstack([[beyond, 0.0], [beyond, 0.5 * half_base], [beyond, -0.5 * half_base]]
                               + [[centroid[0] * math.cos(a), centroid[0] * math.sin(a)] for a in side])
+        # 10° apart, closer than a rope is wide, so a line through the arrow's place crosses at least one of them.
+        halo_radius = float(np.max(np.hypot(*(tri - centroid).T))) + _HALO_CLEARANCE_M
+        phi = np.radians(np.arange(0.0, 360.0, 10.0))
+        halo = centroid + halo_radius * np.column_stack((np.cos(phi), np.sin(phi)))
+        off_ring = np.abs(np.hypot(*halo.T) - pad.ring_radius) > pad.ring_width / 2 + _HALO_RING_MARGIN_M
+        arrow_halo = halo[off_ring & (np.hypot(*halo.T) < pad.disc_radius - _HALO_RING_MARGIN_M)]
         return PadSamples(
             green=np.vstack((green_out, green_in, green_gap)),
             green_outer=len(green_out),
@@ -92,6 +105,7 @@ class PadSamples:
             arrow=arrow,
             arrow_twin_green=-arrow,
             arrow_ref=arrow_ref,
+            arrow_halo=arrow_halo,
             widths={"ring": pad.ring_width, "h": min(pad.h_leg_width_y, pad.h_bar_width_x), "arrow": 2.0 * inscribed},
         )
 
@@ -115,6 +129,9 @@ class PartContrast:
     # both carry almost no blue, white or a grey rope as much blue as brightness (None: no colour given, or no step).
     arrow_blue: float | None = None
     twin_blue: float | None = None
+    # Is each place part of something bright that runs on past it (a rope), rather than the arrow alone? None: not judged.
+    arrow_crossed: bool | None = None
+    twin_crossed: bool | None = None
 
 
 def part_contrast(
@@ -135,7 +152,8 @@ def part_contrast(
     """
     f = 0.5 * (camera.fx + camera.fy)
     px_per_m = sim.scale * f
-    parts = (samples.green, samples.ring, samples.h, samples.arrow, samples.arrow_twin_green, samples.arrow_ref, -samples.arrow_ref)
+    parts = (samples.green, samples.ring, samples.h, samples.arrow, samples.arrow_twin_green, samples.arrow_ref, -samples.arrow_ref,
+             samples.arrow_halo, -samples.arrow_halo)
     counts = [len(p) for p in parts]
     pix = from_level_plane(sim.apply(np.vstack(parts)), camera, roll, pitch)
     h, w = luma.shape[:2]
@@ -181,6 +199,18 @@ def part_contrast(
             return None
         return (float(np.median(blues[k][ins[k]])) - float(np.median(blues[ref][ins[ref]]))) / step
 
+    def crossed(k: int, ref: int, halo: int) -> bool | None:
+        """Is any point of the circle round place ``k`` half as bright over the green beside it as ``k`` itself?"""
+        if _HALO_CLEARANCE_M * px_per_m < _HALO_MIN_CLEARANCE_PX or ins[halo].mean() < 0.5 or not ins[k].any() or not ins[ref].any():
+            return None
+        near = vals[ref][ins[ref]]
+        near_level = float(np.median(near))
+        step = float(np.median(vals[k][ins[k]])) - near_level
+        noise = 1.4826 * float(np.median(np.abs(near - near_level))) + 2.0
+        if step <= 3.0 * noise:
+            return None  # nothing bright there to be part of a line
+        return bool(np.any(vals[halo][ins[halo]] - near_level > max(0.5 * step, 3.0 * noise)))
+
     ring_rel = None
     if samples.widths["ring"] * px_per_m >= _MIN_PART_PX and ins[1].mean() >= _MIN_VISIBLE_LONG:
         ring_rel = (float(np.median(vals[1][ins[1]])) - level) / max(level, 8.0)
@@ -198,6 +228,8 @@ def part_contrast(
         h_ratio=None if judged(2, samples.widths["h"], _MIN_VISIBLE_LONG) is None else (float(np.median(vals[2][ins[2]])) - level) / max(level, 8.0),
         arrow_blue=blueness(3, 5) if arrow_resolvable and ins[3].mean() >= _MIN_VISIBLE else None,
         twin_blue=blueness(4, 6) if arrow_resolvable and ins[4].mean() >= _MIN_VISIBLE else None,
+        arrow_crossed=crossed(3, 5, 7) if arrow_resolvable else None,
+        twin_crossed=crossed(4, 6, 8) if arrow_resolvable else None,
     )
 
 
@@ -222,8 +254,10 @@ def half_turn_evidence(contrast: PartContrast | None, min_contrast: float) -> tu
     a fifth of it, and neither in between. With neither ring nor H to calibrate it, nothing is judged.
     When the other place is out of view the evidence is one-sided and must be stronger
     (``_ONE_SIDED_FOUND``: motion blur smeared the ring or H into half the expected contrast at the wrong
-    place); far brighter than orange (``_BRIGHTER_THAN_ORANGE``) or as blue as it is bright
-    (``_BLUER_THAN_ORANGE``) is white, glare or a pale rope across the pad, not the arrow.
+    place). Bright but far brighter than orange (``_BRIGHTER_THAN_ORANGE``) or as blue as it is bright
+    (``_BLUER_THAN_ORANGE``) is white, glare or a pale rope: ``UNCLEAR``, which also keeps the other place from
+    deciding alone. A bright place with something as bright on the circle round it may be a tan rope: it is
+    found only when the other place is plainly green (the arrow is at one of the two), else ``UNCLEAR`` too.
     """
     if contrast is None or (contrast.ring_ratio is None and contrast.h_ratio is None):
         return ArrowSeen.UNSEEN, ArrowSeen.UNSEEN
@@ -235,13 +269,19 @@ def half_turn_evidence(contrast: PartContrast | None, min_contrast: float) -> tu
         if value is None:
             return ArrowSeen.UNSEEN
         found = (_ONE_SIDED_FOUND if other is None else 0.5) * expected
-        if found < value <= _BRIGHTER_THAN_ORANGE * expected:
-            return ArrowSeen.FOUND if blue is None or blue <= _BLUER_THAN_ORANGE else ArrowSeen.UNSEEN
+        if value > _BRIGHTER_THAN_ORANGE * expected or (value > found and blue is not None and blue > _BLUER_THAN_ORANGE):
+            return ArrowSeen.UNCLEAR
+        if value > found:
+            return ArrowSeen.FOUND
         if value < 0.2 * expected:
             return ArrowSeen.ABSENT
         return ArrowSeen.UNSEEN
 
-    return seen(contrast.arrow, contrast.twin, contrast.arrow_blue), seen(contrast.twin, contrast.arrow, contrast.twin_blue)
+    def alone(state: ArrowSeen, crossed: bool | None, other: ArrowSeen) -> ArrowSeen:
+        return ArrowSeen.UNCLEAR if state is ArrowSeen.FOUND and crossed and other is not ArrowSeen.ABSENT else state
+
+    mine, twin = seen(contrast.arrow, contrast.twin, contrast.arrow_blue), seen(contrast.twin, contrast.arrow, contrast.twin_blue)
+    return alone(mine, contrast.arrow_crossed, twin), alone(twin, contrast.twin_crossed, mine)
 
 
 def _beyond_ring(tri: np.ndarray, ring_out: float) -> np.ndarray:

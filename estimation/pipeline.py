@@ -396,9 +396,10 @@ class DefaultPipeline:
         """
         twin = half_turned(sim)
         mine_seen, twin_seen = half_turn_evidence(contrast, self.params.agreement_min_contrast)
-        if mine_seen is ArrowSeen.FOUND and twin_seen is not ArrowSeen.FOUND:
+        # Something bright but unlike the arrow at the other place (a rope, glare) may hide the arrow there.
+        if mine_seen is ArrowSeen.FOUND and twin_seen in (ArrowSeen.ABSENT, ArrowSeen.UNSEEN):
             return sim, "arrow"
-        if twin_seen is ArrowSeen.FOUND and mine_seen is not ArrowSeen.FOUND:
+        if twin_seen is ArrowSeen.FOUND and mine_seen in (ArrowSeen.ABSENT, ArrowSeen.UNSEEN):
             return twin, "arrow"
         judged = mine_seen is not ArrowSeen.UNSEEN or twin_seen is not ArrowSeen.UNSEEN
         tracked = self._tracked_yaw(timestamp)

@@ -219,6 +219,18 @@ def test_a_pale_rope_where_the_twin_puts_the_arrow_is_not_the_arrow(render, defa
         default_pipeline.reset()
 
 
+@pytest.mark.parametrize("rope_bgr", [(20, 120, 190), (30, 130, 200)])
+def test_a_tan_rope_where_the_twin_puts_the_arrow_is_not_the_arrow(render, default_pipeline, rope_bgr):
+    """A tan rope is as bright and as orange as the arrow, so colour cannot tell them apart: the rope runs on past
+    the arrow's place, the arrow stands alone in green. Taken for the arrow, this frame gave a pose half a turn off."""
+    from drivers.simulator.render import Occluder
+
+    place = -0.274  # the centroid of the arrow's part clear of the ring, half a turn round
+    rope = Occluder(((place - 0.0075, -2.0), (place + 0.0075, -2.0), (place + 0.0075, 2.0), (place - 0.0075, 2.0)), rope_bgr)
+    image, attitude = render(-0.5, 0.0, 1.1, seed=1, occluders=(rope,))
+    check_ambiguous(default_pipeline.process(image, attitude), -0.5, 0.0, 1.1, 0.0, tol_m=0.03, tol_yaw_deg=2.0)
+
+
 def test_a_yaw_from_a_weak_correlation_alone_is_not_reported(render, settings, camera):
     """High up the yaw comes from the pattern's correlation alone (no H corners); a sliver of the pad in view, or
     blur, once matched 0.35 at 140° off, 50σ: a correlation peaking under ``yaw_only_min_peak`` leaves the frame

@@ -130,4 +130,23 @@ def test_one_sided_arrow_evidence_must_be_stronger_and_white_is_not_orange():
     assert half_turn_evidence(PartContrast(arrow=0.45, twin=0.0, **common), 3.0) == (ArrowSeen.FOUND, ArrowSeen.ABSENT)
     assert half_turn_evidence(PartContrast(arrow=0.45, twin=None, **common), 3.0)[0] is ArrowSeen.UNSEEN
     assert half_turn_evidence(PartContrast(arrow=0.6, twin=None, **common), 3.0)[0] is ArrowSeen.FOUND
-    assert half_turn_evidence(PartContrast(arrow=4.0, twin=0.0, **common), 3.0)[0] is ArrowSeen.UNSEEN
+    assert half_turn_evidence(PartContrast(arrow=4.0, twin=0.0, **common), 3.0)[0] is ArrowSeen.UNCLEAR
+
+
+def test_something_bright_unlike_the_arrow_at_one_place_keeps_the_other_from_deciding(default_pipeline):
+    """A place bright as orange but crossed by a line (a rope), far too bright (sun on a shadowed pad's other
+    half), or blue, is unclear: the arrow may be hidden under it, so the other place's brightness does not
+    decide the half-turn alone. A shadow edge across the pad once turned the pose half a turn this way."""
+    from estimation.agreement import ArrowSeen, half_turn_evidence
+
+    sim = Similarity(0.5, 0.3, 0.0, 0.0, np.eye(4) * 1e-6, 1.0)
+    common = dict(ring=5.0, h=5.0, arrow_in_view=True, twin_in_view=True, green_level=100.0, green_spread=10.0, ring_ratio=0.8, h_ratio=1.6)
+    clear = PartContrast(arrow=0.8, twin=0.0, **common)
+    assert default_pipeline._decide_half_turn(sim, clear, None, 0.0)[1] == "arrow"
+    for twin in (dict(twin=0.8, twin_crossed=True), dict(twin=3.0), dict(twin=0.8, twin_blue=1.2)):
+        contrast = PartContrast(arrow=0.8, arrow_crossed=False, **twin, **common)
+        assert half_turn_evidence(contrast, 3.0) == (ArrowSeen.FOUND, ArrowSeen.UNCLEAR)
+        assert default_pipeline._decide_half_turn(sim, contrast, None, 0.0)[1] is None
+    # A line across the one bright place: unclear with the other place unseen, found with it plainly green.
+    assert half_turn_evidence(PartContrast(arrow=0.8, twin=None, arrow_crossed=True, **common), 3.0)[0] is ArrowSeen.UNCLEAR
+    assert half_turn_evidence(PartContrast(arrow=0.8, twin=0.0, arrow_crossed=True, **common), 3.0) == (ArrowSeen.FOUND, ArrowSeen.ABSENT)
