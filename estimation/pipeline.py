@@ -527,7 +527,7 @@ class DefaultPipeline:
         # The disc's rim borders deck or sea; a green edge against the orange ring or the white H is
         # an inner edge (close above the pad) and must not be fitted as the rim.
         outside = _sample_bgr(image_bgr, edge_px + 2.0 * normals)
-        rim = ((outside[:, 2] - outside[:, 0]) < 60) & (outside.min(axis=1) < 170)
+        rim = ((outside[:, 2] - outside[:, 0]) < 60) & (outside.min(axis=1) < _white_above(image_bgr, green))
         edge_px = edge_px[rim]
         edge_w = to_level_plane(edge_px, self.camera, roll, pitch)
         ok = np.isfinite(edge_w).all(axis=1)
@@ -704,6 +704,9 @@ class DefaultPipeline:
 
 _WINDOW_STEP_PX = 4  # the first look at every 4th pixel: a disc of min_disc_area_px always shows on it
 _WINDOW_MARGIN_PX = 20  # beyond the green seen on that look: its step, rim search, luma box and corner windows fit
+_WHITE_MIN_DN = 170.0  # darkest channel of the H's white in daylight (the deck is 100–140)
+_WHITE_OVER_DECK_DN = 25.0  # in an over-exposed frame, white is at least this much above the deck's level...
+_WHITE_MAX_DN = 240.0  # ...and never above this: the H saturates
 
 
 def _convert_in_window(image_bgr: np.ndarray, window: tuple[slice, slice], code: int) -> np.ndarray:
@@ -733,8 +736,25 @@ def _sample_bgr(image_bgr: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def _relaxed(colour: HsvRange) -> HsvRange:
-    """The same hue, with saturation and value opened wide: a second look after a lighting change."""
-    return HsvRange(h=colour.h, s=(max(0.0, colour.s[0] - 45.0), 100.0), v=(max(0.0, colour.v[0] - 12.0), min(100.0, colour.v[1] + 30.0)))
+    """The same hue, with saturation and value opened wide: a second look after a lighting change.
+
+    Value up to 100 %: over-exposure washes the disc's green to 90–100 %, and its hue and saturation alone
+    still tell it from the grey deck, the yellow markings and the sea.
+    """
+    return HsvRange(h=colour.h, s=(max(0.0, colour.s[0] - 45.0), 100.0), v=(max(0.0, colour.v[0] - 12.0), 100.0))
+
+
+def _white_above(image_bgr: np.ndarray, green: np.ndarray) -> float:
+    """The darkest channel above which what lies just outside the green is the white H, not the deck.
+
+    170 in daylight. Over-exposure lifts the deck itself to 200–230 while the H saturates, so the limit rises
+    to the deck's own level (the median of what is not green) plus a margin, below the H's saturated white.
+    """
+    step = _WINDOW_STEP_PX
+    not_green = image_bgr[::step, ::step].min(axis=2)[green[::step, ::step] == 0]
+    if not_green.size == 0:
+        return _WHITE_MIN_DN
+    return min(max(_WHITE_MIN_DN, float(np.median(not_green)) + _WHITE_OVER_DECK_DN), _WHITE_MAX_DN)
 
 
 def _arc_bias_covariance(solve: np.ndarray, d: np.ndarray, bias: float) -> np.ndarray:

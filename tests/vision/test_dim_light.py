@@ -63,10 +63,24 @@ def test_a_noisy_frame_rests_on_a_rim_of_enough_points(render, settings, camera)
     assert build_pipeline("default", settings.vision, settings.pad, camera).process(image, attitude, 0.0).estimate is not None
 
 
-def test_dusk_sea_and_deck_give_nothing(scene, camera, settings, default_pipeline):
+@pytest.mark.parametrize("z", [1.5, 4.0])
+def test_an_over_exposed_pad_is_found_within_its_sigma(render, default_pipeline, z):
+    """Over-exposure washes the green to 90–100 % value and lifts the deck to the H's brightness: the pad was
+    not found at all ("no green disc in view") until the second look took any value and the rim's outside was
+    judged against the deck's own level."""
+    lighting = Lighting(sun_elevation_rad=math.radians(60.0), exposure=1.8, gamma=0.55)
+    image, attitude = render(0.1, -0.05, z, yaw_deg=25.0, seed=1, lighting=lighting, effects=CameraEffects(noise_sigma=2.0))
+    est = default_pipeline.process(image, attitude, 0.0).estimate
+    assert est is not None and est.kind == "pose"
+    err = np.array([est.x - 0.1, est.y + 0.05, est.z - z])
+    assert np.all(np.abs(err) < 3.0 * est.std[:3]), (err, est.std[:3])
+    assert abs(math.degrees(math.remainder(est.yaw - math.radians(25.0), 2 * math.pi))) < 2.0
+
+
+@pytest.mark.parametrize("lighting", [Lighting(exposure=0.25, gamma=1.5), Lighting(sun_elevation_rad=math.radians(60.0), exposure=1.8, gamma=0.55)], ids=["dusk", "over-exposed"])
+def test_dusk_and_over_exposed_sea_and_deck_give_nothing(scene, camera, settings, default_pipeline, lighting):
     from estimation.frames import body_to_pad
 
-    lighting = Lighting(exposure=0.25, gamma=1.5)
     rng = np.random.default_rng(7)
     deck = scene.deck
     for xy, z in (((deck.length / 2 + 10.0, 3.0), 4.0), ((-0.3 * deck.length, 0.3 * deck.width), 1.5), ((0.0, settings.pad.disc_radius + 2.5), 1.5)):
