@@ -559,10 +559,16 @@ class DefaultPipeline:
         if rms_px > 1.0 or not (0.02 < params[0] < 20.0):
             return None
         region = hull_mask(contour, (h, w))
-        border_w = to_level_plane(contour[~keep].astype(np.float64), self.camera, roll, pitch)
-        border_w = border_w[np.isfinite(border_w).all(axis=1)]
+        outline_w = to_level_plane(contour.astype(np.float64), self.camera, roll, pitch)
+        finite = np.isfinite(outline_w).all(axis=1)
+        border_w = outline_w[~keep & finite]
         if border_inside(border_w, params, self.pad.disc_radius, prm.edge_outlier_px / self.focal) < prm.min_border_inside:
             return None  # the green meets the border outside the circle: fitted to a sliver, which fits circles of many sizes
+        # The disc holds all its green: a circle fitted to part of the rim (the rest lost in dusk noise or glare)
+        # that leaves green outside it has the wrong size or place.
+        tolerance = prm.outline_tolerance_px / self.focal + prm.outline_tolerance_rel * params[0] * self.pad.disc_radius
+        if border_inside(outline_w[finite], params, self.pad.disc_radius, tolerance) < prm.min_outline_inside:
+            return None
         return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
 
     def _luma_refit(self, gray, box, edge_px, edge_w, params, roll, pitch):
@@ -780,10 +786,11 @@ def _arc_bias_covariance(solve: np.ndarray, d: np.ndarray, bias: float) -> np.nd
 
 
 def border_inside(border_w: np.ndarray, params: np.ndarray, radius_m: float, tolerance_m: float) -> float:
-    """Share of the green's outline along the view's border (level plane) that lies inside the fitted disc.
+    """Share of outline points (level plane) that lie inside the fitted disc, give or take ``tolerance_m``.
 
-    Where the green meets the border the disc runs on beyond the view, so those points are inside the true
-    disc; a circle fitted to the short arc of a sliver in a corner is smaller, and they lie outside it.
+    Where the green meets the view's border the disc runs on beyond the view, so those points are inside the
+    true disc; a circle fitted to the short arc of a sliver in a corner is smaller, and they lie outside it.
+    The same holds for the whole outline of the disc's green.
     """
     if len(border_w) == 0:
         return 1.0

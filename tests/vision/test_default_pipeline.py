@@ -185,6 +185,27 @@ def test_a_sliver_of_disc_in_a_corner_is_not_a_confident_height(render, default_
             assert abs(est.z - z) < 3.0 * math.sqrt(est.covariance[2, 2]), (shift, est.z, math.sqrt(est.covariance[2, 2]))
 
 
+def test_a_rim_fitted_to_part_of_the_green_that_leaves_green_outside_it_is_not_the_disc(default_pipeline, settings):
+    """In dusk noise the rim's outside read white or orange for most of the green's outline, and the points left
+    (edges round the H) fitted a circle a third of the disc's size: 10.7 m off at 0.96 m. A disc holds all its
+    green, so a fit that leaves the outline outside it is not one. Here a disc's left half borders the deck,
+    and the green runs on to the right inside a white frame: only the half-circle is rim, and it fits well."""
+    from estimation.hsv import segment, to_hsv
+
+    image = np.full((360, 640, 3), 120, np.uint8)
+    cv2.rectangle(image, (290, 80), (530, 280), (255, 255, 255), -1)
+    cv2.rectangle(image, (300, 90), (520, 270), (0, 100, 0), -1)
+    cv2.circle(image, (300, 180), 60, (0, 100, 0), -1, cv2.LINE_AA)
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    green = segment(to_hsv(image), settings.vision.hsv_profiles["sim"].green)
+    assert default_pipeline._find_disc(image, gray, green, 0.0, 0.0) is None
+    # The same half-circle with deck all round it is the disc.
+    alone = np.full((360, 640, 3), 120, np.uint8)
+    cv2.circle(alone, (300, 180), 60, (0, 100, 0), -1, cv2.LINE_AA)
+    disc = default_pipeline._find_disc(alone, cv2.cvtColor(alone, cv2.COLOR_BGR2GRAY), segment(to_hsv(alone), settings.vision.hsv_profiles["sim"].green), 0.0, 0.0)
+    assert disc is not None and disc.radius_px == pytest.approx(60.0, abs=1.5)
+
+
 def test_a_yaw_fused_into_a_correlated_fit_keeps_its_covariance_positive():
     """Few corners tie the fit's yaw to its centre; the whole-pattern yaw fused in must shrink those cross terms
     with the yaw's variance (shrinking the variance alone once gave the pose a negative x variance) and move the
