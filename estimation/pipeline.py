@@ -367,6 +367,11 @@ class DefaultPipeline:
         estimate = self._report(fused_sim, roll, pitch, att_sigma, yaw_observed, half_turn is not None, timestamp, used, residual)
         if estimate is None:
             return self._nothing("pose out of range", per_method)
+        sigma_z = math.sqrt(max(float(estimate.covariance[2, 2]), 0.0))
+        if sigma_z > prm.max_height_sigma_rel * estimate.z:
+            # A short arc fits circles of many sizes: such a fix knows little, and the narrow direction of its
+            # covariance (4 mm across a σ of 1.4 m, 0.4 m off at 0.68 m under glare) would mislead the filter.
+            return self._nothing(f"height σ {sigma_z:.2f} m is {sigma_z / estimate.z:.0%} of {estimate.z:.2f} m: too little rim to size the pad", per_method)
         if circle_sim is not None:
             rim = circle_sim if half_turn is None else Similarity(circle_sim.scale, fused_sim.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, math.sqrt(max(fused_sim.covariance[1, 1], 0.0))), circle_sim.rms)
             rim_estimate = self._report(rim, roll, pitch, att_sigma, half_turn is not None, half_turn is not None, timestamp, ("ellipse",), disc.rms_px)
@@ -559,15 +564,14 @@ class DefaultPipeline:
         if rms_px > 1.0 or not (0.02 < params[0] < 20.0):
             return None
         region = hull_mask(contour, (h, w))
-        outline_w = to_level_plane(contour.astype(np.float64), self.camera, roll, pitch)
-        finite = np.isfinite(outline_w).all(axis=1)
-        border_w = outline_w[~keep & finite]
+        border_w = to_level_plane(contour[~keep].astype(np.float64), self.camera, roll, pitch)
+        border_w = border_w[np.isfinite(border_w).all(axis=1)]
         if border_inside(border_w, params, self.pad.disc_radius, prm.edge_outlier_px / self.focal) < prm.min_border_inside:
             return None  # the green meets the border outside the circle: fitted to a sliver, which fits circles of many sizes
-        # The disc holds all its green: a circle fitted to part of the rim (the rest lost in dusk noise or glare)
-        # that leaves green outside it has the wrong size or place.
-        tolerance = prm.outline_tolerance_px / self.focal + prm.outline_tolerance_rel * params[0] * self.pad.disc_radius
-        if border_inside(outline_w[finite], params, self.pad.disc_radius, tolerance) < prm.min_outline_inside:
+        # The disc holds all the green around it: a circle fitted to part of the rim (the rest lost in dusk noise or
+        # glare) or to one piece of a disc a rope cuts in two leaves green just outside it.
+        tolerance = prm.green_tolerance_px / self.focal + prm.green_tolerance_rel * params[0] * self.pad.disc_radius
+        if border_inside(_green_near(green, params, self.pad.disc_radius, self.camera, roll, pitch), params, self.pad.disc_radius, tolerance) < prm.min_green_inside:
             return None
         return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
 
@@ -790,12 +794,31 @@ def border_inside(border_w: np.ndarray, params: np.ndarray, radius_m: float, tol
 
     Where the green meets the view's border the disc runs on beyond the view, so those points are inside the
     true disc; a circle fitted to the short arc of a sliver in a corner is smaller, and they lie outside it.
-    The same holds for the whole outline of the disc's green.
+    The same holds for all the green near the disc.
     """
     if len(border_w) == 0:
         return 1.0
     distance = np.hypot(border_w[:, 0] - params[1], border_w[:, 1] - params[2])
     return float(np.mean(distance <= params[0] * radius_m + tolerance_m))
+
+
+def _green_near(green: np.ndarray, params: np.ndarray, radius_m: float, camera: CameraModel, roll: float, pitch: float) -> np.ndarray:
+    """Level-plane points of the green within twice the fitted disc's radius of its centre (at most a few thousand)."""
+    centre = from_level_plane(np.array([[params[1], params[2]]]), camera, roll, pitch)[0]
+    reach = 2.2 * params[0] * radius_m * 0.5 * (camera.fx + camera.fy)  # pixels: tilt stretches the circle a little
+    if not np.isfinite(centre).all():
+        return np.zeros((0, 2))
+    h, w = green.shape
+    x0, x1 = max(0, int(centre[0] - reach)), min(w, int(centre[0] + reach) + 1)
+    y0, y1 = max(0, int(centre[1] - reach)), min(h, int(centre[1] + reach) + 1)
+    if x0 >= x1 or y0 >= y1:
+        return np.zeros((0, 2))
+    step = max(1, int(math.sqrt((x1 - x0) * (y1 - y0) / 4000.0)))
+    ys, xs = np.nonzero(green[y0:y1:step, x0:x1:step])
+    points_w = to_level_plane(np.column_stack((xs * step + x0, ys * step + y0)).astype(np.float64), camera, roll, pitch)
+    points_w = points_w[np.isfinite(points_w).all(axis=1)]
+    near = np.hypot(points_w[:, 0] - params[1], points_w[:, 1] - params[2]) <= 2.0 * params[0] * radius_m
+    return points_w[near]
 
 
 def _second_look(learned: HsvRange, configured: HsvRange) -> HsvRange:

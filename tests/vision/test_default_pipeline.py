@@ -187,9 +187,10 @@ def test_a_sliver_of_disc_in_a_corner_is_not_a_confident_height(render, default_
 
 def test_a_rim_fitted_to_part_of_the_green_that_leaves_green_outside_it_is_not_the_disc(default_pipeline, settings):
     """In dusk noise the rim's outside read white or orange for most of the green's outline, and the points left
-    (edges round the H) fitted a circle a third of the disc's size: 10.7 m off at 0.96 m. A disc holds all its
-    green, so a fit that leaves the outline outside it is not one. Here a disc's left half borders the deck,
-    and the green runs on to the right inside a white frame: only the half-circle is rim, and it fits well."""
+    (edges round the H) fitted a circle a third of the disc's size: 10.7 m off at 0.96 m; a rope cut a far disc in
+    two and its smaller piece was fitted. A disc holds all the green around it, so a fit that leaves green just
+    outside it is not one. Here a disc's left half borders the deck, and the green runs on to the right inside a
+    white frame: only the half-circle is rim, and it fits well."""
     from estimation.hsv import segment, to_hsv
 
     image = np.full((360, 640, 3), 120, np.uint8)
@@ -204,6 +205,19 @@ def test_a_rim_fitted_to_part_of_the_green_that_leaves_green_outside_it_is_not_t
     cv2.circle(alone, (300, 180), 60, (0, 100, 0), -1, cv2.LINE_AA)
     disc = default_pipeline._find_disc(alone, cv2.cvtColor(alone, cv2.COLOR_BGR2GRAY), segment(to_hsv(alone), settings.vision.hsv_profiles["sim"].green), 0.0, 0.0)
     assert disc is not None and disc.radius_px == pytest.approx(60.0, abs=1.5)
+
+
+def test_a_fix_whose_height_sigma_is_a_large_share_of_its_height_is_not_reported(render, settings, camera):
+    """A short arc under glare fitted a circle with σz 1.4 m at 0.68 m, and a covariance 4 mm across in one
+    direction that the errors did not follow: a fix that knows so little says nothing, and why."""
+    from estimation.pipeline import build_pipeline
+
+    image, attitude = render(0.2, 0.1, 3.0, yaw_deg=40.0, seed=2)
+    reported = build_pipeline("default", settings.vision, settings.pad, camera).process(image, attitude, 0.0).estimate
+    assert reported is not None and math.sqrt(reported.covariance[2, 2]) < settings.vision.default.max_height_sigma_rel * reported.z
+    strict = settings.vision.model_copy(update={"default": settings.vision.default.model_copy(update={"max_height_sigma_rel": 1e-4})})
+    result = build_pipeline("default", strict, settings.pad, camera).process(image, attitude, 0.0)
+    assert result.estimate is None and "too little rim to size the pad" in result.note
 
 
 def test_a_yaw_fused_into_a_correlated_fit_keeps_its_covariance_positive():
