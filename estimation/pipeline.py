@@ -290,8 +290,9 @@ class DefaultPipeline:
             agrees = circle_sim is None or _agrees(hyp, circle_sim, disc.radius_px, self.pad.disc_radius)
             if not agrees:
                 # Consensus across methods: four or more corners found in this frame's H outline, agreeing
-                # with each other, outvote a rim fit (tracking alone never does).
-                if source == "polygon" and len(matched[0]) >= 4 and _consistent(matched, 1.0 / self.focal) and len(matched[0]) > best_score:
+                # with each other, outvote a rim fit of part of the disc (tracking alone never does). A whole rim
+                # is not outvoted: a shadow edge or a rope across the H cuts its outline into false corners.
+                if source == "polygon" and not disc.complete and len(matched[0]) >= 4 and _consistent(matched, 1.0 / self.focal) and len(matched[0]) > best_score:
                     disc_vetoed = True
                     best_score, best_points, best_hyp = float(len(matched[0])), matched, hyp
                 continue

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from drivers.simulator.render import Lighting
+from drivers.simulator.render import CameraEffects, Lighting
 from estimation.hsv import segment, to_hsv
 from estimation.pipeline import build_pipeline
 from tests.vision.conftest import yaw_error_deg
@@ -218,6 +218,25 @@ def test_a_fix_whose_height_sigma_is_a_large_share_of_its_height_is_not_reported
     strict = settings.vision.model_copy(update={"default": settings.vision.default.model_copy(update={"max_height_sigma_rel": 1e-4})})
     result = build_pipeline("default", strict, settings.pad, camera).process(image, attitude, 0.0)
     assert result.estimate is None and "too little rim to size the pad" in result.note
+
+
+def test_corners_that_disagree_with_a_complete_rim_do_not_outvote_it(render, settings, camera):
+    """A hard shadow edge across the H at 3 m cuts its outline into corners that agree with each other on a pad
+    up to 10 % too close. Four of them used to outvote the rim, whole in view and fitted within a pixel: in half
+    of these noise draws the rim was dropped, and one fix claimed 2.9 m for 3.16 m at 7σ (calibration seed 5
+    had four such frames at 3.1–3.3 m)."""
+    shadow = ((18.934, 23.270), (42.286, 4.437), (4.621, -42.267), (-18.732, -23.434))
+    lighting = Lighting(sun_elevation_rad=1.0075, sun_azimuth_rad=2.625, ambient=0.347, shadows_l=(shadow,))
+    x, y, z = -0.134, -0.813, 3.161
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    for seed in range(12):
+        image, attitude = render(x, y, z, roll_deg=5.957, pitch_deg=-1.846, yaw_deg=160.517, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=2.7))
+        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 65])[1], cv2.IMREAD_COLOR)
+        navdata = (attitude[0] - 0.0081, attitude[1] - 0.0034)  # the navdata's tilt error in that frame (rad)
+        pipeline.reset()
+        est = pipeline.process(image, navdata, 0.0).estimate
+        assert est is not None and "ellipse" in est.methods, (seed, est)
+        assert abs(est.z - z) < 3.0 * math.sqrt(est.covariance[2, 2]), (seed, est.z, math.sqrt(est.covariance[2, 2]))
 
 
 def test_a_yaw_fused_into_a_correlated_fit_keeps_its_covariance_positive():
