@@ -533,7 +533,9 @@ class DefaultPipeline:
         # The disc's rim borders deck or sea; a green edge against the orange ring or the white H is
         # an inner edge (close above the pad) and must not be fitted as the rim.
         outside = _sample_bgr(image_bgr, edge_px + 2.0 * normals)
-        rim = ((outside[:, 2] - outside[:, 0]) < 60) & (outside.min(axis=1) < _white_above(image_bgr, green))
+        darkest = outside.min(axis=1)
+        white = _white_above(image_bgr, green) if np.any(darkest >= _WHITE_MIN_DN) else _WHITE_MIN_DN
+        rim = ((outside[:, 2] - outside[:, 0]) < 60) & (darkest < white)
         edge_px = edge_px[rim]
         edge_w = to_level_plane(edge_px, self.camera, roll, pitch)
         ok = np.isfinite(edge_w).all(axis=1)
@@ -814,7 +816,7 @@ def _green_near(green: np.ndarray, params: np.ndarray, radius_m: float, camera: 
     y0, y1 = max(0, int(centre[1] - reach)), min(h, int(centre[1] + reach) + 1)
     if x0 >= x1 or y0 >= y1:
         return np.zeros((0, 2))
-    step = max(1, int(math.sqrt((x1 - x0) * (y1 - y0) / 4000.0)))
+    step = max(1, int(math.ceil(math.sqrt((x1 - x0) * (y1 - y0) / 1500.0))))  # enough to see a tenth of it outside
     ys, xs = np.nonzero(green[y0:y1:step, x0:x1:step])
     points_w = to_level_plane(np.column_stack((xs * step + x0, ys * step + y0)).astype(np.float64), camera, roll, pitch)
     points_w = points_w[np.isfinite(points_w).all(axis=1)]
