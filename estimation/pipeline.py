@@ -545,10 +545,11 @@ class DefaultPipeline:
         found = len(edge_w)
         try:
             params, res = fit_circle(edge_w, self.pad.disc_radius)
-            for k in range(2):
+            for k in range(4):
                 limit = prm.edge_outlier_px / self.focal
-                if k == 0:  # first pass: robust scale, so a few stray points cannot set the threshold
-                    limit = max(limit, 3.0 * 1.4826 * float(np.median(np.abs(res - np.median(res)))))
+                if k < 3:  # robust passes at 3, 2, 1 × the residuals' spread: a straight rope edge along part of the
+                    # outline pulls the first fit off the arc, and one cut from 3σ to the final limit lost the rim
+                    limit = max(limit, (3.0 - k) * 1.4826 * float(np.median(np.abs(res - np.median(res)))))
                 inl = np.abs(res) < limit
                 if inl.sum() < max(12, 0.5 * found):
                     return None  # most of the outline is not one circle: not a disc

@@ -239,6 +239,26 @@ def test_corners_that_disagree_with_a_complete_rim_do_not_outvote_it(render, set
         assert abs(est.z - z) < 3.0 * math.sqrt(est.covariance[2, 2]), (seed, est.z, math.sqrt(est.covariance[2, 2]))
 
 
+def test_a_rope_along_part_of_the_outline_does_not_hide_the_rim(render, settings, camera):
+    """A pale rope cutting off a sliver of the disc gives the green's outline a straight edge. Its points pulled the
+    first circle off the arc, and one cut from 3σ to the final outlier limit then kept under half of the outline:
+    no disc, and the H's corners alone claimed a height 2–3σ off (calibration seed 2). Tightening in steps keeps
+    the rim in every one of these noise draws."""
+    from drivers.simulator.render import Occluder
+
+    rope = Occluder(((2.6536, 1.4317), (2.6593, 1.4178), (-2.8797, -0.8885), (-2.8855, -0.8747)), (200, 200, 190))
+    x, y, z = 0.1243, -1.1617, 1.6498
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    for seed in range(12):
+        image, attitude = render(x, y, z, roll_deg=-4.276, pitch_deg=1.926, yaw_deg=-168.074, seed=seed,
+                                 lighting=Lighting(sun_elevation_rad=0.7544, sun_azimuth_rad=0.8542), effects=CameraEffects(noise_sigma=2.6), occluders=(rope,))
+        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 62])[1], cv2.IMREAD_COLOR)
+        pipeline.reset()
+        est = pipeline.process(image, attitude, 0.0).estimate
+        assert est is not None and "ellipse" in est.methods, (seed, est)
+        assert abs(est.z - z) < 3.0 * math.sqrt(est.covariance[2, 2]), (seed, est.z, math.sqrt(est.covariance[2, 2]))
+
+
 def test_a_yaw_fused_into_a_correlated_fit_keeps_its_covariance_positive():
     """Few corners tie the fit's yaw to its centre; the whole-pattern yaw fused in must shrink those cross terms
     with the yaw's variance (shrinking the variance alone once gave the pose a negative x variance) and move the
