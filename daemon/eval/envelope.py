@@ -332,8 +332,7 @@ def write_heat_map(directory: Path, result: dict) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     cells = result["cells"]
     # Red below the 95 % a cell must reach, white at it, blue above; cells not run are grey.
-    cmap = LinearSegmentedColormap.from_list("onpad", [(0.0, "#b2182b"), (0.8, "#f4a582"), (0.95, "#f7f7f7"), (1.0, "#2166ac")])
-    cmap.set_bad("#d9d9d9")
+    cmap = LinearSegmentedColormap.from_list("onpad", [(0.0, "#b2182b"), (0.8, "#f4a582"), (0.95, "#f7f7f7"), (1.0, "#2166ac")]).with_extremes(bad="#d9d9d9")
     fig, (left, right) = plt.subplots(1, 2, figsize=(13, 0.32 * len(cells) + 2.5), gridspec_kw={"width_ratios": [1.1, 1.0]})
     grid = np.full((len(cells), 1), np.nan)
     for i, c in enumerate(cells):
