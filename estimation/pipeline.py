@@ -553,6 +553,8 @@ class DefaultPipeline:
                 inl = np.abs(res) < limit
                 if inl.sum() < max(12, 0.5 * found):
                     return None  # most of the outline is not one circle: not a disc
+                if inl.all() and limit <= prm.edge_outlier_px / self.focal:
+                    break  # nothing to drop at the final limit: every later pass would fit the same points again
                 edge_px, edge_w = edge_px[inl], edge_w[inl]
                 params, res = fit_circle(edge_w, self.pad.disc_radius, initial=params)
         except PoseSolveError:
