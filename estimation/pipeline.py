@@ -545,15 +545,16 @@ class DefaultPipeline:
         found = len(edge_w)
         try:
             params, res = fit_circle(edge_w, self.pad.disc_radius)
+            final_limit = prm.edge_outlier_px / self.focal
             for k in range(4):
-                limit = prm.edge_outlier_px / self.focal
+                limit = final_limit
                 if k < 3:  # robust passes at 3, 2, 1 × the residuals' spread: a straight rope edge along part of the
                     # outline pulls the first fit off the arc, and one cut from 3σ to the final limit lost the rim
                     limit = max(limit, (3.0 - k) * 1.4826 * float(np.median(np.abs(res - np.median(res)))))
                 inl = np.abs(res) < limit
                 if inl.sum() < max(12, 0.5 * found):
                     return None  # most of the outline is not one circle: not a disc
-                if inl.all() and limit <= prm.edge_outlier_px / self.focal:
+                if inl.all() and limit <= final_limit:
                     break  # nothing to drop at the final limit: every later pass would fit the same points again
                 edge_px, edge_w = edge_px[inl], edge_w[inl]
                 params, res = fit_circle(edge_w, self.pad.disc_radius, initial=params)
@@ -809,7 +810,7 @@ def border_inside(border_w: np.ndarray, params: np.ndarray, radius_m: float, tol
 
 
 def _green_near(green: np.ndarray, params: np.ndarray, radius_m: float, camera: CameraModel, roll: float, pitch: float) -> np.ndarray:
-    """Level-plane points of the green within twice the fitted disc's radius of its centre (at most a few thousand)."""
+    """Level-plane points of the green within twice the fitted disc's radius of its centre (about 1500 at most)."""
     centre = from_level_plane(np.array([[params[1], params[2]]]), camera, roll, pitch)[0]
     reach = 2.2 * params[0] * radius_m * 0.5 * (camera.fx + camera.fy)  # pixels: tilt stretches the circle a little
     if not np.isfinite(centre).all():
