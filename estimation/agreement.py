@@ -178,14 +178,18 @@ def part_contrast(
             return None
         return (float(np.median(vals[k][ins[k]])) - level) / spread
 
+    def step_over(k: int, ref: int) -> tuple[float, float, float]:
+        """The green beside part ``k`` (sampled at ``ref``): its level, ``k``'s brightness step over it, and its noise."""
+        near = vals[ref][ins[ref]]
+        near_level = float(np.median(near))
+        noise = 1.4826 * float(np.median(np.abs(near - near_level))) + 2.0
+        return near_level, float(np.median(vals[k][ins[k]])) - near_level, noise
+
     def relative(k: int, ref: int, width_m: float) -> float | None:
         """(part − green beside it) / that green: a ratio, so the same in a shadow as in the sun."""
         if width_m * px_per_m < _MIN_PART_PX or ins[k].mean() < _MIN_VISIBLE or ins[ref].mean() < _MIN_VISIBLE:
             return None
-        near = vals[ref][ins[ref]]
-        near_level = float(np.median(near))
-        step = float(np.median(vals[k][ins[k]])) - near_level
-        noise = 1.4826 * float(np.median(np.abs(near - near_level))) + 2.0
+        near_level, step, noise = step_over(k, ref)
         if abs(step) < 3.0 * noise:
             step = 0.0  # within the noise: no evidence either way in size, but it is not bright
         return step / max(near_level, 8.0)
@@ -203,10 +207,7 @@ def part_contrast(
         """Is any point of the circle round place ``k`` half as bright over the green beside it as ``k`` itself?"""
         if _HALO_CLEARANCE_M * px_per_m < _HALO_MIN_CLEARANCE_PX or ins[halo].mean() < 0.5 or not ins[k].any() or not ins[ref].any():
             return None
-        near = vals[ref][ins[ref]]
-        near_level = float(np.median(near))
-        step = float(np.median(vals[k][ins[k]])) - near_level
-        noise = 1.4826 * float(np.median(np.abs(near - near_level))) + 2.0
+        near_level, step, noise = step_over(k, ref)
         if step <= 3.0 * noise:
             return None  # nothing bright there to be part of a line
         return bool(np.any(vals[halo][ins[halo]] - near_level > max(0.5 * step, 3.0 * noise)))

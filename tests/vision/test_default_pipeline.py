@@ -191,8 +191,6 @@ def test_a_rim_fitted_to_part_of_the_green_that_leaves_green_outside_it_is_not_t
     two and its smaller piece was fitted. A disc holds all the green around it, so a fit that leaves green just
     outside it is not one. Here a disc's left half borders the deck, and the green runs on to the right inside a
     white frame: only the half-circle is rim, and it fits well."""
-    from estimation.hsv import segment, to_hsv
-
     image = np.full((360, 640, 3), 120, np.uint8)
     cv2.rectangle(image, (290, 80), (530, 280), (255, 255, 255), -1)
     cv2.rectangle(image, (300, 90), (520, 270), (0, 100, 0), -1)
@@ -210,8 +208,6 @@ def test_a_rim_fitted_to_part_of_the_green_that_leaves_green_outside_it_is_not_t
 def test_a_fix_whose_height_sigma_is_a_large_share_of_its_height_is_not_reported(render, settings, camera):
     """A short arc under glare fitted a circle with σz 1.4 m at 0.68 m, and a covariance 4 mm across in one
     direction that the errors did not follow: a fix that knows so little says nothing, and why."""
-    from estimation.pipeline import build_pipeline
-
     image, attitude = render(0.2, 0.1, 3.0, yaw_deg=40.0, seed=2)
     reported = build_pipeline("default", settings.vision, settings.pad, camera).process(image, attitude, 0.0).estimate
     assert reported is not None and math.sqrt(reported.covariance[2, 2]) < settings.vision.default.max_height_sigma_rel * reported.z

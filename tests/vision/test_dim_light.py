@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from drivers.simulator.render import CameraEffects, Lighting
-from estimation.agreement import PartContrast
+from estimation.agreement import ArrowSeen, PartContrast, half_turn_evidence
 from estimation.hsv import segment, to_hsv
 from estimation.illumination import bright_level, normalise_brightness
 from estimation.pose import Similarity
@@ -138,8 +138,6 @@ def test_colours_learnt_in_another_light_still_find_the_pad(render, default_pipe
 def test_one_sided_arrow_evidence_must_be_stronger_and_white_is_not_orange():
     """The twin's place out of view, half the ring's contrast is not enough (motion blur smeared the ring or
     the H that far); with both places judged it is. Five times the ring's contrast is white or glare."""
-    from estimation.agreement import ArrowSeen, half_turn_evidence
-
     common = dict(ring=5.0, h=5.0, arrow_in_view=True, twin_in_view=True, green_level=100.0, green_spread=10.0, ring_ratio=0.8, h_ratio=1.6)
     assert half_turn_evidence(PartContrast(arrow=0.45, twin=0.0, **common), 3.0) == (ArrowSeen.FOUND, ArrowSeen.ABSENT)
     assert half_turn_evidence(PartContrast(arrow=0.45, twin=None, **common), 3.0)[0] is ArrowSeen.UNSEEN
@@ -151,8 +149,6 @@ def test_something_bright_unlike_the_arrow_at_one_place_keeps_the_other_from_dec
     """A place bright as orange but crossed by a line (a rope), far too bright (sun on a shadowed pad's other
     half), or blue, is unclear: the arrow may be hidden under it, so the other place's brightness does not
     decide the half-turn alone. A shadow edge across the pad once turned the pose half a turn this way."""
-    from estimation.agreement import ArrowSeen, half_turn_evidence
-
     sim = Similarity(0.5, 0.3, 0.0, 0.0, np.eye(4) * 1e-6, 1.0)
     common = dict(ring=5.0, h=5.0, arrow_in_view=True, twin_in_view=True, green_level=100.0, green_spread=10.0, ring_ratio=0.8, h_ratio=1.6)
     clear = PartContrast(arrow=0.8, twin=0.0, **common)
