@@ -642,10 +642,30 @@ class DefaultPipeline:
         return PoseEstimate(timestamp, float(pose[0]), float(pose[1]), float(pose[2]), float(pose[3]) if yaw_observed else None, cov, methods, float(residual_px))
 
     def _refine_points(self, gray: np.ndarray, hyp: Similarity, roll: float, pitch: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """Project the model's point features with a hypothesis, refine them in the image, keep those that agree."""
+        """Project the model's point features with a hypothesis, refine them in the image, keep those that agree.
+
+        A hypothesis from the four inner corners puts the legs' ends a few pixels off close above the pad (it
+        extrapolates them): when some corners in view were not confirmed, those that were predict them once more.
+        """
+        first = self._refine_from(gray, hyp, roll, pitch)
+        if first is None:
+            return None
+        matched, in_view = first
+        if len(matched[0]) < 2 or len(matched[0]) == in_view:
+            return matched
+        try:
+            again = solve_similarity(matched[0], matched[1], self.params.corner_sigma_px / self.focal, np.zeros((0, 2)), self.pad.disc_radius, 1.0, initial=hyp)
+        except PoseSolveError:
+            return matched
+        second = self._refine_from(gray, again, roll, pitch)
+        return second[0] if second is not None and len(second[0][0]) > len(matched[0]) else matched
+
+    def _refine_from(self, gray: np.ndarray, hyp: Similarity, roll: float, pitch: float) -> tuple[tuple[np.ndarray, np.ndarray], int] | None:
+        """One refinement: ((model points, level-plane points) that agree, how many model points were in view)."""
         prm = self.params
         leg_px = self.pad.h_leg_width_y * hyp.scale * self.focal
-        window = min(prm.corner_window_px, int((leg_px - 1) // 2))
+        reach = int((leg_px - 1) // 2)  # a window wider than half a leg would take in the next corner
+        window = min(prm.corner_window_px, reach)
         if window < 2:
             return None
         predicted = from_level_plane(hyp.apply(self._model_points), self.camera, roll, pitch)
@@ -657,6 +677,13 @@ class DefaultPipeline:
             return None
         criteria = (cv2.TERM_CRITERIA_MAX_ITER + cv2.TERM_CRITERIA_EPS, 30, 0.005)
         start = predicted[ok].astype(np.float32).reshape(-1, 1, 2)
+        search = min(prm.corner_search_px, reach)
+        if search > window:
+            # Close up a small window started a few pixels off stops short of the corner; a wide one reaches it
+            # but fits straight lines to edges the lens bends. The wide window finds it, the small one places it.
+            inside = np.all((start[:, 0] >= search + 2) & (start[:, 0] < (w - search - 2, h - search - 2)), axis=1)
+            if inside.any():
+                start[inside] = cv2.cornerSubPix(gray, start[inside].copy(), (search, search), (-1, -1), criteria)
         refined = cv2.cornerSubPix(gray, start.copy(), (window, window), (-1, -1), criteria).reshape(-1, 2).astype(np.float64)
         moved = np.hypot(*(refined - predicted[ok]).T)
         agree = (moved < prm.corner_outlier_px) & is_corner(gray, refined, window + 1)
@@ -664,7 +691,7 @@ class DefaultPipeline:
             return None
         model = self._model_points[ok][agree]
         w_pts = to_level_plane(refined[agree], self.camera, roll, pitch)
-        return model, w_pts
+        return (model, w_pts), int(ok.sum())
 
     def _learn(self, image_bgr: np.ndarray, sim: Similarity, roll: float, pitch: float) -> None:
         """Re-learn the colour boxes from pixels the confident pose says are green, orange or white."""

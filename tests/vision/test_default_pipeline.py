@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from drivers.simulator.render import CameraEffects, Lighting
+from estimation.frames import body_to_pad
 from estimation.hsv import segment, to_hsv
 from estimation.pipeline import build_pipeline
 from tests.vision.conftest import yaw_error_deg
@@ -312,3 +313,27 @@ def test_a_yaw_from_a_weak_correlation_alone_is_not_reported(render, settings, c
     strict = settings.vision.model_copy(update={"default": settings.vision.default.model_copy(update={"yaw_only_min_peak": 1.0})})
     weak = build_pipeline("default", strict, settings.pad, camera).process(image, attitude, 0.0).estimate
     assert weak is not None and weak.kind == "relative" and weak.yaw is None
+
+
+def test_the_legs_ends_are_found_where_they_are_close_above_the_pad(render, settings, camera):
+    """0.4 m up the H's legs are 37 px wide, and the hypothesis from its four inner corners can put their ends a
+    few pixels off. A 3-px refinement window started there stopped short, 3.3 px inside the H (5 of these 16 noise
+    draws), and the fix rested on those: in the calibration, 0.3–0.8 m up, 12 of 216 corners-only fixes were
+    beyond 3σ in height. A wide first window now finds each corner and the small one places it."""
+    from estimation.pose import project_pad_points
+
+    x, y, z, roll, pitch, yaw = -0.1515, -0.0903, 0.4051, -6.317, 7.231, 29.578
+    model = np.vstack((settings.pad.h_inner_corners, settings.pad.h_outer_corners))
+    truth = project_pad_points(model, camera, np.array([x, y, z]), body_to_pad(*(math.radians(a) for a in (roll, pitch, yaw))))
+    lighting = Lighting(sun_elevation_rad=1.211, sun_azimuth_rad=-2.427, ambient=0.55)
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    for seed in range(16):
+        image, attitude = render(x, y, z, roll, pitch, yaw, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=2.03, noise_bank=1))
+        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 74])[1], cv2.IMREAD_COLOR)
+        navdata = (attitude[0] - 0.0047, attitude[1] - 0.0024)  # the navdata's tilt error in that frame (rad)
+        pipeline.reset()
+        result = pipeline.process(image, navdata, 0.0)
+        assert result.estimate is not None and result.estimate.methods == ("corners",), (seed, result.note)
+        found = result.features.corner_points
+        off = np.min(np.linalg.norm(found[:, None, :] - truth[None, :, :], axis=2), axis=1)
+        assert len(found) >= 8 and off.max() < 0.75, (seed, off.round(2))
