@@ -678,9 +678,11 @@ class DefaultPipeline:
         criteria = (cv2.TERM_CRITERIA_MAX_ITER + cv2.TERM_CRITERIA_EPS, 30, 0.005)
         start = predicted[ok].astype(np.float32).reshape(-1, 1, 2)
         search = min(prm.corner_search_px, reach)
-        if search > window:
+        if search >= 2 * window:
             # Close up a small window started a few pixels off stops short of the corner; a wide one reaches it
             # but fits straight lines to edges the lens bends. The wide window finds it, the small one places it.
+            # Farther up, where the legs are narrow, a hypothesis is off by less (and motion blur smears corners
+            # into what a wider window takes for one).
             inside = np.all((start[:, 0] >= search + 2) & (start[:, 0] < (w - search - 2, h - search - 2)), axis=1)
             if inside.any():
                 start[inside] = cv2.cornerSubPix(gray, start[inside].copy(), (search, search), (-1, -1), criteria)
