@@ -132,6 +132,10 @@ class PartContrast:
     # Is each place part of something bright that runs on past it (a rope), rather than the arrow alone? None: not judged.
     arrow_crossed: bool | None = None
     twin_crossed: bool | None = None
+    # The ring's and the H's step over the green in the red channel, in its spread: over-exposure washes the green
+    # towards white and orange towards yellow, leaving little brightness step but all of the red one.
+    ring_red: float | None = None
+    h_red: float | None = None
 
 
 def part_contrast(
@@ -143,12 +147,14 @@ def part_contrast(
     samples: PadSamples,
     yaw_known: bool = True,
     blue: np.ndarray | None = None,
+    red: np.ndarray | None = None,
 ) -> PartContrast | None:
     """Sample every part's predicted place in ``luma`` (the full-resolution brightness) under one hypothesis.
 
     None when too little green is in view to judge anything. Without a yaw (``yaw_known`` False) only the
     green outside the ring is a reference: the rest depends on which way the H is turned. ``blue`` (the frame's
-    blue channel) adds how blue the arrow's two places are: what tells orange from a pale rope.
+    blue channel) adds how blue the arrow's two places are: what tells orange from a pale rope; ``red`` (its red
+    channel) the ring's and the H's step over the green in red.
     """
     f = 0.5 * (camera.fx + camera.fy)
     px_per_m = sim.scale * f
@@ -163,9 +169,12 @@ def part_contrast(
     values = cv2.remap(luma, safe[:, 0].reshape(1, -1), safe[:, 1].reshape(1, -1), cv2.INTER_LINEAR).reshape(-1).astype(np.float64)
     split = np.cumsum(counts)[:-1]
     vals, ins = np.split(values, split), np.split(inside, split)
-    blues = None
-    if blue is not None:
-        blues = np.split(cv2.remap(blue, safe[:, 0].reshape(1, -1), safe[:, 1].reshape(1, -1), cv2.INTER_LINEAR).reshape(-1).astype(np.float64), split)
+    def channel(image: np.ndarray | None) -> list[np.ndarray] | None:
+        if image is None:
+            return None
+        return np.split(cv2.remap(image, safe[:, 0].reshape(1, -1), safe[:, 1].reshape(1, -1), cv2.INTER_LINEAR).reshape(-1).astype(np.float64), split)
+
+    blues, reds = channel(blue), channel(red)
     green_ok = ins[0] if yaw_known else ins[0] & (np.arange(counts[0]) < samples.green_outer)
     green = vals[0][green_ok]
     if len(green) < 4:
@@ -212,6 +221,17 @@ def part_contrast(
             return None  # nothing bright there to be part of a line
         return bool(np.any(vals[halo][ins[halo]] - near_level > max(0.5 * step, 3.0 * noise)))
 
+    def red_step(k: int, width_m: float) -> float | None:
+        if reds is None or judged(k, width_m, _MIN_VISIBLE_LONG) is None:
+            return None
+        green_red = reds[0][green_ok]
+        red_level = float(np.median(green_red))
+        red_spread = 1.4826 * float(np.median(np.abs(green_red - red_level))) + 2.0
+        step = float(np.median(reds[k][ins[k]])) - red_level
+        # Orange and white are nearly as red as the sensor goes; colour bled by compression from a part a few
+        # pixels away is a fraction of that: a red step under half the headroom is no evidence.
+        return step / red_spread if step >= 0.5 * (255.0 - red_level) else None
+
     ring_rel = None
     if samples.widths["ring"] * px_per_m >= _MIN_PART_PX and ins[1].mean() >= _MIN_VISIBLE_LONG:
         ring_rel = (float(np.median(vals[1][ins[1]])) - level) / max(level, 8.0)
@@ -231,17 +251,22 @@ def part_contrast(
         twin_blue=blueness(4, 6) if arrow_resolvable and ins[4].mean() >= _MIN_VISIBLE else None,
         arrow_crossed=crossed(3, 5, 7) if arrow_resolvable else None,
         twin_crossed=crossed(4, 6, 8) if arrow_resolvable else None,
+        ring_red=red_step(1, samples.widths["ring"]),
+        h_red=red_step(2, samples.widths["h"]),
     )
 
 
 def model_disagrees(contrast: PartContrast | None, min_contrast: float, with_h: bool = True) -> str | None:
     """Why the ring or the H is not where the hypothesis puts them (None: they are, or cannot be judged).
 
-    ``with_h`` False judges the ring alone: without a yaw only the ring's place is predicted.
+    ``with_h`` False judges the ring alone: without a yaw only the ring's place is predicted. A part stands out
+    from the green in brightness or in red (over-exposed, the ring is as bright as the green but far redder).
     """
     if contrast is None:
         return None
-    for name, value in (("ring", contrast.ring), ("H", contrast.h if with_h else None)):
+    for name, value, red in (("ring", contrast.ring, contrast.ring_red), ("H", contrast.h if with_h else None, contrast.h_red)):
+        if value is not None and red is not None:
+            value = max(value, red)
         if value is not None and value < min_contrast:
             return f"the {name} is not where the pose puts it (contrast {value:.1f} < {min_contrast:g})"
     return None

@@ -337,3 +337,45 @@ def test_the_legs_ends_are_found_where_they_are_close_above_the_pad(render, sett
         found = result.features.corner_points
         off = np.min(np.linalg.norm(found[:, None, :] - truth[None, :, :], axis=2), axis=1)
         assert len(found) >= 8 and off.max() < 0.75, (seed, off.round(2))
+
+
+def test_an_over_exposed_ring_is_told_from_the_green_by_its_red(render, settings, camera):
+    """Over-exposed (glare, a bright gamma) the green washes towards white and the orange ring to yellow: the ring
+    is as bright as the green beside it, and the pose was refused as "the ring is not where the pose puts it" (9 of
+    the 56 frames of the 0.8–6 m band, calibration seed 4). It is still far redder than the green."""
+    lighting = Lighting(sun_elevation_rad=1.567, sun_azimuth_rad=-1.0215, exposure=1.608, ambient=0.55, glare=134.8, glare_radius_px=58.1, gamma=0.689)
+    x, y, z = -0.2276, 0.1826, 1.8283
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    for seed in range(8):
+        image, attitude = render(x, y, z, roll_deg=2.349, pitch_deg=2.612, yaw_deg=115.746, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=1.5))
+        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 83])[1], cv2.IMREAD_COLOR)
+        navdata = (attitude[0] + 0.0038, attitude[1] - 0.0044)  # the navdata's tilt error in that frame (rad)
+        pipeline.reset()
+        result = pipeline.process(image, navdata, 0.0)
+        est = result.estimate
+        assert est is not None and est.kind == "pose", (seed, result.note)
+        sd = np.sqrt(np.diag(est.covariance))
+        assert abs(est.x - x) < 3 * sd[0] and abs(est.y - y) < 3 * sd[1] and abs(est.z - z) < 3 * sd[2], (seed, est)
+        assert abs(yaw_error_deg(est.yaw, 115.746)) < 3 * math.degrees(sd[3]), (seed, est.yaw)
+
+
+def test_red_bled_from_the_ring_does_not_confirm_a_rim_fitted_too_large(render, settings, camera):
+    """A foot on the rim and a tan rope across it, the disc at the view's edge: the arc left fits a circle 10 % too
+    large (0.96 m for 1.06 m), and the ring's predicted place falls beside the ring. Its brightness says so; its red
+    alone passed, from colour the compression bled a few pixels out of the orange. A red step is evidence only
+    when it is over half the way from the green's red to full red."""
+    from drivers.simulator.render import Occluder
+
+    rope = Occluder(((-1.5987, 2.5388), (-1.5861, 2.5469), (1.6667, -2.4949), (1.6541, -2.5030)), (40, 120, 170))
+    foot = Occluder(((0.0584, -0.4243), (0.1155, -0.4364), (0.2690, -0.2787), (0.2848, -0.2251), (0.2409, -0.1842), (0.1885, -0.2038), (0.0423, -0.3682)), (25, 25, 30))
+    x, y, z = 0.7859, -0.4640, 1.0591
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    image, attitude = render(x, y, z, roll_deg=-1.823, pitch_deg=11.22, yaw_deg=45.66, seed=4, lighting=Lighting(sun_elevation_rad=1.3178, sun_azimuth_rad=1.1918),
+                             effects=CameraEffects(noise_sigma=1.58, noise_bank=4), occluders=(rope, foot))
+    image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 77])[1], cv2.IMREAD_COLOR)
+    result = pipeline.process(image, (attitude[0] - 0.0103, attitude[1] + 0.0068), 0.0)
+    est = result.estimate
+    if est is not None:
+        cov = est.relative_covariance if est.kind == "relative" else est.covariance
+        height = -est.relative_position_body[2] if est.kind == "relative" else est.z
+        assert abs(height - z) < 3 * math.sqrt(cov[2, 2]), (height, math.sqrt(cov[2, 2]))
