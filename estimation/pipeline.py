@@ -325,6 +325,14 @@ class DefaultPipeline:
                     used += ("arrow",)
             except PoseSolveError:
                 fused_sim = None
+        if fused_sim is not None and circle_sim is not None and len(best_points[0]) == 1:
+            # One corner turns the pattern about the rim's centre, so the rim's own error (a partial arc's, mostly)
+            # turns it too: 0.4–0.8 m up such fixes were 2–3.4° off with a yaw σ of 0.5°.
+            centre_var = 0.5 * (circle_sim.covariance[2, 2] + circle_sim.covariance[3, 3]) + (prm.edge_bias_px / self.focal) ** 2
+            arm = fused_sim.scale * float(np.hypot(*best_points[0][0]))
+            cov = fused_sim.covariance.copy()
+            cov[1, 1] += centre_var / max(arm, 1e-9) ** 2
+            fused_sim = dataclasses.replace(fused_sim, covariance=cov)
         if fused_sim is not None and yaw_meas is not None and len(best_points[0]) < 4:
             # Few corners: let the whole-pattern yaw share the vote (modulo the H's half-turn, decided below).
             fused_sim = _fuse_yaw(fused_sim, _nearest_half_turn(yaw_meas.yaw, fused_sim.yaw), yaw_meas.sigma)
