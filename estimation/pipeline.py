@@ -368,11 +368,12 @@ class DefaultPipeline:
                 fused_sim, used, yaw_observed, half_turn = circle_sim, ("ellipse",), False, None
             used = tuple(m for m in used if m != "arrow") + ((half_turn,) if half_turn is not None else ())
         residual = disc.rms_px if disc is not None else 0.0
-        fused_sim = self._with_systematic(fused_sim)
+        bias_px = prm.edge_bias_px * normalised.gain**prm.dim_edge_bias_exponent  # a brightened frame's edges share more error
+        fused_sim = self._with_systematic(fused_sim, bias_px)
         if circle_sim is not None:
-            circle_sim = self._with_systematic(circle_sim)
+            circle_sim = self._with_systematic(circle_sim, bias_px)
         if corner_sim is not None:
-            corner_sim = self._with_systematic(corner_sim)
+            corner_sim = self._with_systematic(corner_sim, bias_px)
         estimate = self._report(fused_sim, roll, pitch, att_sigma, yaw_observed, half_turn is not None, timestamp, used, residual)
         if estimate is None:
             return self._nothing("pose out of range", per_method)
@@ -432,15 +433,15 @@ class DefaultPipeline:
             return (sim if abs(wrap_angle(sim.yaw - tracked)) < math.pi / 2 else twin), "tracking"
         return sim, None
 
-    def _with_systematic(self, sim: Similarity) -> Similarity:
-        """Add the error every feature of a frame shares: an edge or corner found ``edge_bias_px`` off in the same way
-        everywhere (blur, compression, colour bleeding at the rim) does not average out over many points.
+    def _with_systematic(self, sim: Similarity, bias: float) -> Similarity:
+        """Add the error every feature of a frame shares: an edge or corner found ``bias`` px off in the same way
+        everywhere (blur, compression, colour bleeding at the rim; ``edge_bias_px``, more in a brightened frame)
+        does not average out over many points.
 
         A common radial shift scales the pad by ``bias / radius_px``; a common sideways one moves its centre by
         ``bias`` pixels; turning the pattern by it costs ``bias / arm_px`` radians (the H's half size in pixels),
         and no yaw is known better than ``yaw_sigma_floor_deg`` (close above the pad, where ``arm_px`` is large).
         """
-        bias = self.params.edge_bias_px
         radius_px = sim.scale * self.pad.disc_radius * self.focal
         cov = sim.covariance.copy()
         cov[0, 0] += (sim.scale * bias / max(radius_px, 1e-9)) ** 2 + (sim.scale * self.params.scale_sigma_rel) ** 2

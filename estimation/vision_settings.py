@@ -88,6 +88,7 @@ class DefaultVisionSettings(BaseModel):
     dim_fade: float = Field(ge=0, lt=1, description="the gain fades in over this fraction of dim_below_dn under it, so that it never jumps between neighbouring frames")
     dim_noisy_gain: float = Field(ge=1, description="above this gain a dim frame is noisy: it is 3×3 box-filtered first (amplified noise scatters a dark pixel's hue) and only a fix with both the rim and the H or arrow is reported")
     dim_noisy_min_rim_points: int = Field(ge=12, description="fewest rim points a noisy frame's fix may rest on")
+    dim_edge_bias_exponent: float = Field(ge=0, le=1, description="a brightened frame's shared edge error is edge_bias_px × gain**this")
     adaptive: AdaptiveColourSettings
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -13,6 +14,7 @@ from drivers.simulator.render import CameraEffects, Lighting
 from estimation.agreement import ArrowSeen, PartContrast, half_turn_evidence
 from estimation.hsv import segment, to_hsv
 from estimation.illumination import bright_level, normalise_brightness
+from estimation.pipeline import build_pipeline
 from estimation.pose import Similarity
 from estimation.yaw import YawMeasurement
 
@@ -54,8 +56,6 @@ def test_dusk_dark_pad_is_found_within_its_sigma(render, default_pipeline, setti
 def test_a_noisy_frame_rests_on_a_rim_of_enough_points(render, settings, camera):
     """In dusk noise a rim of a few points can outline any blob (one round the H's half-size passed every other
     check, 13σ off): below ``dim_noisy_min_rim_points`` a noisy frame reports nothing, and says why."""
-    from estimation.pipeline import build_pipeline
-
     image, attitude = render(0.1, -0.05, 2.0, yaw_deg=25.0, seed=3, lighting=Lighting(exposure=0.25, gamma=1.5), effects=CameraEffects(noise_sigma=3.0))
     vision = settings.vision.model_copy(update={"default": settings.vision.default.model_copy(update={"dim_noisy_min_rim_points": 100_000})})
     result = build_pipeline("default", vision, settings.pad, camera).process(image, attitude, 0.0)
@@ -160,3 +160,22 @@ def test_something_bright_unlike_the_arrow_at_one_place_keeps_the_other_from_dec
     # A line across the one bright place: unclear with the other place unseen, found with it plainly green.
     assert half_turn_evidence(PartContrast(arrow=0.8, twin=None, arrow_crossed=True, **common), 3.0)[0] is ArrowSeen.UNCLEAR
     assert half_turn_evidence(PartContrast(arrow=0.8, twin=0.0, arrow_crossed=True, **common), 3.0) == (ArrowSeen.FOUND, ArrowSeen.ABSENT)
+
+
+def test_a_brightened_frames_height_sigma_covers_its_shared_edge_error(render, settings, camera):
+    """At dusk (exposure 0.26, gamma 1.5) the frame is brightened about tenfold: its quantisation and noise grow
+    with it, and every edge of the frame is found off in the same way by more than in daylight. With daylight's
+    shared edge error these 2.2 m fixes claimed σ(z) ≈ 2.4 cm and were 3.0–3.5σ high (calibration seed 5)."""
+    lighting = Lighting(sun_elevation_rad=0.847, sun_azimuth_rad=-2.219, exposure=0.2637, gamma=1.498)
+    x, y, z = -0.9663, -0.6472, 2.1904
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    normalised = []
+    for seed in range(12):
+        image, attitude = render(x, y, z, roll_deg=4.104, pitch_deg=3.94, yaw_deg=-49.079, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=2.62, noise_bank=4))
+        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 84])[1], cv2.IMREAD_COLOR)
+        pipeline.reset()
+        est = pipeline.process(image, (attitude[0] - 0.0056, attitude[1] + 0.0032), 0.0).estimate  # that frame's navdata tilt error
+        if est is not None and est.kind == "pose":
+            normalised.append((est.z - z) / math.sqrt(est.covariance[2, 2]))
+    assert len(normalised) >= 4, normalised
+    assert max(abs(v) for v in normalised) < 3.0, np.round(normalised, 2)
