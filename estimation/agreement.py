@@ -169,6 +169,7 @@ def part_contrast(
     values = cv2.remap(luma, safe[:, 0].reshape(1, -1), safe[:, 1].reshape(1, -1), cv2.INTER_LINEAR).reshape(-1).astype(np.float64)
     split = np.cumsum(counts)[:-1]
     vals, ins = np.split(values, split), np.split(inside, split)
+
     def channel(image: np.ndarray | None) -> list[np.ndarray] | None:
         if image is None:
             return None

@@ -212,6 +212,7 @@ class DefaultPipeline:
         # At dusk the colours are right but too dark for the boxes: the frame is brought to daylight brightness.
         normalised = normalise_brightness(image_bgr, prm.dim_percentile, prm.dim_below_dn, prm.dim_target_dn, prm.dim_max_gain, prm.dim_noisy_gain, prm.dim_fade)
         image_bgr = normalised.image_bgr
+        bias_px = prm.edge_bias_px * normalised.gain**prm.dim_edge_bias_exponent  # a brightened frame's edges share more error
         # Colour and brightness are only needed where green can be: the relaxed box holds the strict one.
         second_look = _second_look(profile.green, self.profile.green)
         window = colour_window(image_bgr, second_look, _WINDOW_MARGIN_PX, _WINDOW_STEP_PX)
@@ -328,7 +329,7 @@ class DefaultPipeline:
         if fused_sim is not None and circle_sim is not None and len(best_points[0]) == 1:
             # One corner turns the pattern about the rim's centre, so the rim's own error (a partial arc's, mostly)
             # turns it too: 0.4–0.8 m up such fixes were 2–3.4° off with a yaw σ of 0.5°.
-            centre_var = 0.5 * (circle_sim.covariance[2, 2] + circle_sim.covariance[3, 3]) + (prm.edge_bias_px / self.focal) ** 2
+            centre_var = 0.5 * (circle_sim.covariance[2, 2] + circle_sim.covariance[3, 3]) + (bias_px / self.focal) ** 2
             arm = fused_sim.scale * float(np.hypot(*best_points[0][0]))
             cov = fused_sim.covariance.copy()
             cov[1, 1] += centre_var / max(arm, 1e-9) ** 2
@@ -368,7 +369,6 @@ class DefaultPipeline:
                 fused_sim, used, yaw_observed, half_turn = circle_sim, ("ellipse",), False, None
             used = tuple(m for m in used if m != "arrow") + ((half_turn,) if half_turn is not None else ())
         residual = disc.rms_px if disc is not None else 0.0
-        bias_px = prm.edge_bias_px * normalised.gain**prm.dim_edge_bias_exponent  # a brightened frame's edges share more error
         fused_sim = self._with_systematic(fused_sim, bias_px)
         if circle_sim is not None:
             circle_sim = self._with_systematic(circle_sim, bias_px)
