@@ -138,6 +138,12 @@ class PartContrast:
     h_red: float | None = None
 
 
+def _level_and_noise(values: np.ndarray) -> tuple[float, float]:
+    """A sample's median and its robust spread (1.4826 × MAD), plus 2 DN for quantisation and compression."""
+    level = float(np.median(values))
+    return level, 1.4826 * float(np.median(np.abs(values - level))) + 2.0
+
+
 def part_contrast(
     luma: np.ndarray,
     sim: Similarity,
@@ -180,8 +186,7 @@ def part_contrast(
     green = vals[0][green_ok]
     if len(green) < 4:
         return None
-    level = float(np.median(green))
-    spread = 1.4826 * float(np.median(np.abs(green - level))) + 2.0  # +2 DN: quantisation and compression
+    level, spread = _level_and_noise(green)
 
     def judged(k: int, width_m: float, min_visible: float = _MIN_VISIBLE) -> float | None:
         if width_m * px_per_m < _MIN_PART_PX or ins[k].mean() < min_visible:
@@ -190,9 +195,7 @@ def part_contrast(
 
     def step_over(k: int, ref: int) -> tuple[float, float, float]:
         """The green beside part ``k`` (sampled at ``ref``): its level, ``k``'s brightness step over it, and its noise."""
-        near = vals[ref][ins[ref]]
-        near_level = float(np.median(near))
-        noise = 1.4826 * float(np.median(np.abs(near - near_level))) + 2.0
+        near_level, noise = _level_and_noise(vals[ref][ins[ref]])
         return near_level, float(np.median(vals[k][ins[k]])) - near_level, noise
 
     def relative(k: int, ref: int, width_m: float) -> float | None:
@@ -222,12 +225,13 @@ def part_contrast(
             return None  # nothing bright there to be part of a line
         return bool(np.any(vals[halo][ins[halo]] - near_level > max(0.5 * step, 3.0 * noise)))
 
-    def red_step(k: int, width_m: float) -> float | None:
-        if reds is None or judged(k, width_m, _MIN_VISIBLE_LONG) is None:
+    green_red = _level_and_noise(reds[0][green_ok]) if reds is not None else None
+
+    def red_step(k: int, brightness: float | None) -> float | None:
+        """Part ``k``'s red step over the green, in its spread; only for a part judged in brightness."""
+        if green_red is None or brightness is None:
             return None
-        green_red = reds[0][green_ok]
-        red_level = float(np.median(green_red))
-        red_spread = 1.4826 * float(np.median(np.abs(green_red - red_level))) + 2.0
+        red_level, red_spread = green_red
         step = float(np.median(reds[k][ins[k]])) - red_level
         # Orange and white are nearly as red as the sensor goes; colour bled by compression from a part a few
         # pixels away is a fraction of that: a red step under half the headroom is no evidence.
@@ -237,9 +241,10 @@ def part_contrast(
     if samples.widths["ring"] * px_per_m >= _MIN_PART_PX and ins[1].mean() >= _MIN_VISIBLE_LONG:
         ring_rel = (float(np.median(vals[1][ins[1]])) - level) / max(level, 8.0)
     arrow_resolvable = samples.widths["arrow"] * px_per_m >= _MIN_PART_PX
+    ring, h = judged(1, samples.widths["ring"], _MIN_VISIBLE_LONG), judged(2, samples.widths["h"], _MIN_VISIBLE_LONG)
     return PartContrast(
-        ring=judged(1, samples.widths["ring"], _MIN_VISIBLE_LONG),
-        h=judged(2, samples.widths["h"], _MIN_VISIBLE_LONG),
+        ring=ring,
+        h=h,
         arrow=relative(3, 5, samples.widths["arrow"]),
         twin=relative(4, 6, samples.widths["arrow"]),
         arrow_in_view=bool(ins[3].mean() >= _MIN_VISIBLE),
@@ -247,13 +252,13 @@ def part_contrast(
         green_level=level,
         green_spread=spread,
         ring_ratio=ring_rel,
-        h_ratio=None if judged(2, samples.widths["h"], _MIN_VISIBLE_LONG) is None else (float(np.median(vals[2][ins[2]])) - level) / max(level, 8.0),
+        h_ratio=None if h is None else (float(np.median(vals[2][ins[2]])) - level) / max(level, 8.0),
         arrow_blue=blueness(3, 5) if arrow_resolvable and ins[3].mean() >= _MIN_VISIBLE else None,
         twin_blue=blueness(4, 6) if arrow_resolvable and ins[4].mean() >= _MIN_VISIBLE else None,
         arrow_crossed=crossed(3, 5, 7) if arrow_resolvable else None,
         twin_crossed=crossed(4, 6, 8) if arrow_resolvable else None,
-        ring_red=red_step(1, samples.widths["ring"]),
-        h_red=red_step(2, samples.widths["h"]),
+        ring_red=red_step(1, ring),
+        h_red=red_step(2, h),
     )
 
 
