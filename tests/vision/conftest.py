@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -46,3 +47,8 @@ def thesis_pipeline(settings, camera):
 
 def yaw_error_deg(estimate_rad: float, truth_deg: float) -> float:
     return math.degrees(math.remainder(estimate_rad - math.radians(truth_deg), 2 * math.pi))
+
+
+def jpeg(image: np.ndarray, quality: int) -> np.ndarray:
+    """The frame after a JPEG round trip at ``quality``: the blocks and bled colour a compressed stream carries."""
+    return cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])[1], cv2.IMREAD_COLOR)

@@ -9,11 +9,12 @@ import cv2
 import numpy as np
 import pytest
 
-from drivers.simulator.render import CameraEffects, Lighting
+from drivers.simulator.render import CameraEffects, Lighting, Occluder
 from estimation.frames import body_to_pad
 from estimation.hsv import segment, to_hsv
 from estimation.pipeline import build_pipeline
-from tests.vision.conftest import yaw_error_deg
+from estimation.pose import project_pad_points
+from tests.vision.conftest import jpeg, yaw_error_deg
 
 
 def check(result, x, y, z, yaw_deg, tol_m, tol_yaw_deg=0.5):
@@ -179,9 +180,8 @@ def test_a_sliver_of_disc_in_a_corner_is_not_a_confident_height(render, default_
         centre = -ray_b * ((z + lever[2]) / -ray_b[2])
         body = centre - lever
         image, attitude = render(body[0], body[1], z, seed=3)
-        _, jpeg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 70])
         default_pipeline.reset()
-        est = default_pipeline.process(cv2.imdecode(jpeg, cv2.IMREAD_COLOR), attitude, 0.0).estimate
+        est = default_pipeline.process(jpeg(image, 70), attitude, 0.0).estimate
         if est is not None:
             assert abs(est.z - z) < 3.0 * math.sqrt(est.covariance[2, 2]), (shift, est.z, math.sqrt(est.covariance[2, 2]))
 
@@ -228,7 +228,7 @@ def test_corners_that_disagree_with_a_complete_rim_do_not_outvote_it(render, set
     pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
     for seed in range(12):
         image, attitude = render(x, y, z, roll_deg=5.957, pitch_deg=-1.846, yaw_deg=160.517, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=2.7))
-        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 65])[1], cv2.IMREAD_COLOR)
+        image = jpeg(image, 65)
         navdata = (attitude[0] - 0.0081, attitude[1] - 0.0034)  # the navdata's tilt error in that frame (rad)
         pipeline.reset()
         est = pipeline.process(image, navdata, 0.0).estimate
@@ -241,15 +241,13 @@ def test_a_rope_along_part_of_the_outline_does_not_hide_the_rim(render, settings
     first circle off the arc, and one cut from 3σ to the final outlier limit then kept under half of the outline:
     no disc, and the H's corners alone claimed a height 2–3σ off (calibration seed 2). Tightening in steps keeps
     the rim in every one of these noise draws."""
-    from drivers.simulator.render import Occluder
-
     rope = Occluder(((2.6536, 1.4317), (2.6593, 1.4178), (-2.8797, -0.8885), (-2.8855, -0.8747)), (200, 200, 190))
     x, y, z = 0.1243, -1.1617, 1.6498
     pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
     for seed in range(12):
         image, attitude = render(x, y, z, roll_deg=-4.276, pitch_deg=1.926, yaw_deg=-168.074, seed=seed,
                                  lighting=Lighting(sun_elevation_rad=0.7544, sun_azimuth_rad=0.8542), effects=CameraEffects(noise_sigma=2.6), occluders=(rope,))
-        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 62])[1], cv2.IMREAD_COLOR)
+        image = jpeg(image, 62)
         pipeline.reset()
         est = pipeline.process(image, attitude, 0.0).estimate
         assert est is not None and "ellipse" in est.methods, (seed, est)
@@ -280,8 +278,6 @@ def test_a_pale_rope_where_the_twin_puts_the_arrow_is_not_the_arrow(render, defa
     """The arrow out of view, a pale rope across the pad just where the half-turned hypothesis puts it: as bright as
     orange, but as blue as it is bright. Read as the arrow it gave a confident pose half a turn off; the frame shows
     the yaw modulo 180° only, so both hypotheses are reported."""
-    from drivers.simulator.render import Occluder
-
     place = -0.27  # the twin's arrow: the arrow's part clear of the ring, half a turn round
     rope = Occluder(((place - 0.006, -2.0), (place + 0.006, -2.0), (place + 0.006, 2.0), (place - 0.006, 2.0)), (200, 200, 200))
     for seed in range(3):
@@ -294,8 +290,6 @@ def test_a_pale_rope_where_the_twin_puts_the_arrow_is_not_the_arrow(render, defa
 def test_a_tan_rope_where_the_twin_puts_the_arrow_is_not_the_arrow(render, default_pipeline, rope_bgr):
     """A tan rope is as bright and as orange as the arrow, so colour cannot tell them apart: the rope runs on past
     the arrow's place, the arrow stands alone in green. Taken for the arrow, this frame gave a pose half a turn off."""
-    from drivers.simulator.render import Occluder
-
     place = -0.274  # the centroid of the arrow's part clear of the ring, half a turn round
     rope = Occluder(((place - 0.0075, -2.0), (place + 0.0075, -2.0), (place + 0.0075, 2.0), (place - 0.0075, 2.0)), rope_bgr)
     image, attitude = render(-0.5, 0.0, 1.1, seed=1, occluders=(rope,))
@@ -320,8 +314,6 @@ def test_the_legs_ends_are_found_where_they_are_close_above_the_pad(render, sett
     few pixels off. A 3-px refinement window started there stopped short, 3.3 px inside the H (5 of these 16 noise
     draws), and the fix rested on those: in the calibration, 0.3–0.8 m up, 12 of 216 corners-only fixes were
     beyond 3σ in height. A wide first window now finds each corner and the small one places it."""
-    from estimation.pose import project_pad_points
-
     x, y, z, roll, pitch, yaw = -0.1515, -0.0903, 0.4051, -6.317, 7.231, 29.578
     model = np.vstack((settings.pad.h_inner_corners, settings.pad.h_outer_corners))
     truth = project_pad_points(model, camera, np.array([x, y, z]), body_to_pad(*(math.radians(a) for a in (roll, pitch, yaw))))
@@ -329,7 +321,7 @@ def test_the_legs_ends_are_found_where_they_are_close_above_the_pad(render, sett
     pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
     for seed in range(16):
         image, attitude = render(x, y, z, roll, pitch, yaw, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=2.03, noise_bank=1))
-        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 74])[1], cv2.IMREAD_COLOR)
+        image = jpeg(image, 74)
         navdata = (attitude[0] - 0.0047, attitude[1] - 0.0024)  # the navdata's tilt error in that frame (rad)
         pipeline.reset()
         result = pipeline.process(image, navdata, 0.0)
@@ -348,7 +340,7 @@ def test_an_over_exposed_ring_is_told_from_the_green_by_its_red(render, settings
     pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
     for seed in range(8):
         image, attitude = render(x, y, z, roll_deg=2.349, pitch_deg=2.612, yaw_deg=115.746, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=1.5))
-        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 83])[1], cv2.IMREAD_COLOR)
+        image = jpeg(image, 83)
         navdata = (attitude[0] + 0.0038, attitude[1] - 0.0044)  # the navdata's tilt error in that frame (rad)
         pipeline.reset()
         result = pipeline.process(image, navdata, 0.0)
@@ -364,15 +356,13 @@ def test_red_bled_from_the_ring_does_not_confirm_a_rim_fitted_too_large(render, 
     large (0.96 m for 1.06 m), and the ring's predicted place falls beside the ring. Its brightness says so; its red
     alone passed, from colour the compression bled a few pixels out of the orange. A red step is evidence only
     when it is over half the way from the green's red to full red."""
-    from drivers.simulator.render import Occluder
-
     rope = Occluder(((-1.5987, 2.5388), (-1.5861, 2.5469), (1.6667, -2.4949), (1.6541, -2.5030)), (40, 120, 170))
     foot = Occluder(((0.0584, -0.4243), (0.1155, -0.4364), (0.2690, -0.2787), (0.2848, -0.2251), (0.2409, -0.1842), (0.1885, -0.2038), (0.0423, -0.3682)), (25, 25, 30))
     x, y, z = 0.7859, -0.4640, 1.0591
     pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
     image, attitude = render(x, y, z, roll_deg=-1.823, pitch_deg=11.22, yaw_deg=45.66, seed=4, lighting=Lighting(sun_elevation_rad=1.3178, sun_azimuth_rad=1.1918),
                              effects=CameraEffects(noise_sigma=1.58, noise_bank=4), occluders=(rope, foot))
-    image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 77])[1], cv2.IMREAD_COLOR)
+    image = jpeg(image, 77)
     result = pipeline.process(image, (attitude[0] - 0.0103, attitude[1] + 0.0068), 0.0)
     est = result.estimate
     if est is not None:
@@ -391,7 +381,7 @@ def test_a_yaw_from_one_corner_and_the_rim_carries_the_rims_error(render, settin
     one_corner = 0
     for seed in range(8):
         image, attitude = render(x, y, z, roll_deg=8.437, pitch_deg=-8.263, yaw_deg=yaw, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=1.17, noise_bank=4))
-        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 84])[1], cv2.IMREAD_COLOR)
+        image = jpeg(image, 84)
         pipeline.reset()
         result = pipeline.process(image, (attitude[0] + 0.0142, attitude[1] - 0.0106), 0.0)  # that frame's navdata tilt error
         est = result.estimate

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
 import pytest
 
@@ -17,6 +16,7 @@ from estimation.illumination import bright_level, normalise_brightness
 from estimation.pipeline import build_pipeline
 from estimation.pose import Similarity
 from estimation.yaw import YawMeasurement
+from tests.vision.conftest import jpeg
 
 
 def _dim(settings):
@@ -172,7 +172,7 @@ def test_a_brightened_frames_height_sigma_covers_its_shared_edge_error(render, s
     normalised = []
     for seed in range(12):
         image, attitude = render(x, y, z, roll_deg=4.104, pitch_deg=3.94, yaw_deg=-49.079, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=2.62, noise_bank=4))
-        image = cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 84])[1], cv2.IMREAD_COLOR)
+        image = jpeg(image, 84)
         pipeline.reset()
         est = pipeline.process(image, (attitude[0] - 0.0056, attitude[1] + 0.0032), 0.0).estimate  # that frame's navdata tilt error
         if est is not None and est.kind == "pose":
