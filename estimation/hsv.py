@@ -42,6 +42,21 @@ class HsvProfile(BaseModel):
     white: HsvRange
 
 
+def widened(colour: HsvRange, hue_deg: float, saturation_pct: float = 0.0) -> HsvRange:
+    """``colour``'s box opened by ``hue_deg`` each side of its hue (through 0° where it reaches it; a box that
+    would close the circle spans all of it) and by ``saturation_pct`` each side of its saturation."""
+    low, high = colour.h
+    width = high - low if low <= high else high + 360.0 - low
+    if width + 2.0 * hue_deg >= 360.0:
+        hue = (0.0, 360.0)
+    else:
+        hue = ((low - hue_deg) % 360.0, (high + hue_deg) % 360.0)
+        if hue[1] == 0.0 and high + hue_deg > 0.0:
+            hue = (hue[0], 360.0)  # up to 360°, not a wrap to 0°
+    s_low, s_high = colour.s
+    return HsvRange(h=hue, s=(max(0.0, s_low - saturation_pct), min(100.0, s_high + saturation_pct)), v=colour.v)
+
+
 def to_opencv_bounds(colour: HsvRange) -> list[tuple[np.ndarray, np.ndarray]]:
     """One or two (low, high) uint8 triplets for ``cv2.inRange`` (two when the hue wraps)."""
     s_lo, s_hi = (round(x * 2.55) for x in colour.s)

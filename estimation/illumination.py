@@ -13,6 +13,7 @@ was tuned, and costs one percentile on a subsampled frame.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -44,7 +45,9 @@ def bright_level(image_bgr: np.ndarray, percentile: float) -> float:
     return float(np.searchsorted(cumulative, percentile / 100.0 * cumulative[-1]))
 
 
-def normalise_brightness(image_bgr: np.ndarray, percentile: float, below_dn: float, target_dn: float, max_gain: float, noisy_gain: float, fade: float = 0.0) -> Normalised:
+def normalise_brightness(
+    image_bgr: np.ndarray, percentile: float, below_dn: float, target_dn: float, max_gain: float, noisy_gain: float, fade: float = 0.0, strong_gain: float = math.inf
+) -> Normalised:
     """Scale a frame whose ``percentile`` brightness is under ``below_dn`` so that it reaches ``target_dn`` (gain at most ``max_gain``).
 
     The gain fades in over the band ``fade × below_dn`` under the threshold (log-linear, from 1 at
@@ -52,9 +55,10 @@ def normalise_brightness(image_bgr: np.ndarray, percentile: float, below_dn: flo
     brightness: with a step, the same dusk scene jumped between gain 1 and 2.3 as the H grew in the view,
     and colours learnt on one side of the step missed the pad on the other.
 
-    Above ``noisy_gain`` the frame is box-filtered (3×3) before the gain: amplified sensor noise would
-    otherwise scatter a dark pixel's hue, and (tried) locating edges on the unfiltered frame instead
-    loses more to noise than the filter costs in sharpness. A bright frame comes back as it is.
+    Above ``noisy_gain`` the frame is box-filtered (3×3, 5×5 above ``strong_gain``) before the gain:
+    amplified sensor noise would otherwise scatter a dark pixel's hue, and (tried) locating edges on the
+    unfiltered frame instead loses more to noise than the filter costs in sharpness. A bright frame comes
+    back as it is.
     """
     level = bright_level(image_bgr, percentile)
     gain = min(max_gain, target_dn / max(level, 1.0))
@@ -64,5 +68,6 @@ def normalise_brightness(image_bgr: np.ndarray, percentile: float, below_dn: flo
         weight = min(1.0, (below_dn - level) / (fade * below_dn))
         gain = gain**weight
     noisy = gain > noisy_gain
-    source = cv2.blur(image_bgr, (3, 3)) if noisy else image_bgr
+    size = 5 if gain > strong_gain else 3
+    source = cv2.blur(image_bgr, (size, size)) if noisy else image_bgr
     return Normalised(cv2.convertScaleAbs(source, alpha=gain), gain, noisy)

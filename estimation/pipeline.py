@@ -39,7 +39,7 @@ from estimation.features import (
 )
 from estimation.frames import wrap_angle
 from estimation.geometry import PadGeometry
-from estimation.hsv import HsvProfile, HsvRange, colour_window, learn_range, segment, to_hsv
+from estimation.hsv import HsvProfile, HsvRange, colour_window, learn_range, segment, to_hsv, widened
 from estimation.illumination import normalise_brightness
 from estimation.methods import PlanarFeature, arrow_method, corners_method, ellipse_method, thesis_position
 from estimation.pose import (
@@ -210,29 +210,41 @@ class DefaultPipeline:
         att_sigma = math.radians(prm.attitude_sigma_deg if attitude is not None else prm.free_tilt_sigma_deg)
         profile = self.learned
         # At dusk the colours are right but too dark for the boxes: the frame is brought to daylight brightness.
-        normalised = normalise_brightness(image_bgr, prm.dim_percentile, prm.dim_below_dn, prm.dim_target_dn, prm.dim_max_gain, prm.dim_noisy_gain, prm.dim_fade)
+        normalised = normalise_brightness(image_bgr, prm.dim_percentile, prm.dim_below_dn, prm.dim_target_dn, prm.dim_max_gain, prm.dim_noisy_gain, prm.dim_fade, prm.dim_strong_smoothing_gain)
         image_bgr = normalised.image_bgr
         bias_px = prm.edge_bias_px * normalised.gain**prm.dim_edge_bias_exponent  # a brightened frame's edges share more error
         # Colour and brightness are only needed where green can be: the relaxed box holds the strict one.
         second_look = _second_look(profile.green, self.profile.green)
+        looks = (profile.green, second_look)
+        white_box, orange_box = profile.white, profile.orange
+        if normalised.noisy:
+            # A brightened frame's hues scatter with its amplified noise and with the few raw levels a dark channel
+            # takes (a raw green of 5 DN against 2 for red and blue), so the boxes open with the gain. The strict
+            # box holds specks of noise there, and a speck taken for a disc hid the pad from the second look.
+            hue = prm.dim_hue_widen_deg_per_gain * normalised.gain
+            second_look = widened(second_look, hue)
+            looks = (second_look,)
+            # The marks are only looked for inside the disc, so their saturation may open too: the deck is outside.
+            saturation = prm.dim_saturation_widen_per_gain * normalised.gain
+            white_box, orange_box = widened(profile.white, hue, saturation), widened(profile.orange, hue, saturation)
         window = colour_window(image_bgr, second_look, _WINDOW_MARGIN_PX, _WINDOW_STEP_PX)
         if window is None:
             return self._nothing("no green disc in view")
         hsv = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2HSV)
         gray = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2GRAY)
         disc = None
-        strict_green = None
-        for colour in (profile.green, second_look):
+        first_green = None
+        for colour in looks:
             green = _segment_in_window(hsv, window, colour)
-            if strict_green is None:
-                strict_green = green
-            disc = self._find_disc(image_bgr, gray, green, roll, pitch)
+            if first_green is None:
+                first_green = green
+            disc = self._find_disc(image_bgr, gray, green, roll, pitch, window if normalised.noisy else None)
             if disc is not None:
                 break
         region = disc.region if disc is not None else None
         if region is None:
             # Close above the pad the disc edge may be out of view: the H alone can still be used.
-            region = green_hull(strict_green, prm.min_disc_area_px)
+            region = green_hull(first_green, prm.min_disc_area_px)
         if region is None:
             return self._nothing("no green disc in view")
         # Everything after the green mask only looks inside the pad's region of the frame.
@@ -240,8 +252,8 @@ class DefaultPipeline:
         roi = (slice(ry, ry + rh), slice(rx, rx + rw))
         white = np.zeros_like(region)
         orange = np.zeros_like(region)
-        white[roi] = cv2.bitwise_and(segment(hsv[roi], profile.white), region[roi])
-        orange[roi] = cv2.bitwise_and(segment(hsv[roi], profile.orange), region[roi])
+        white[roi] = cv2.bitwise_and(segment(hsv[roi], white_box), region[roi])
+        orange[roi] = cv2.bitwise_and(segment(hsv[roi], orange_box), region[roi])
 
         per_method: dict[str, PoseEstimate | None] = {name: None for name in METHOD_NAMES}
         circle_sim: Similarity | None = None
@@ -514,8 +526,13 @@ class DefaultPipeline:
     def _nothing(self, why: str, per_method: dict | None = None) -> VisionResult:
         return VisionResult(None, per_method or {name: None for name in METHOD_NAMES}, Features(), self.name, None, why)
 
-    def _find_disc(self, image_bgr: np.ndarray, gray: np.ndarray, green: np.ndarray, roll: float, pitch: float) -> _Disc | None:
+    def _find_disc(self, image_bgr: np.ndarray, gray: np.ndarray, green: np.ndarray, roll: float, pitch: float, noisy_window: tuple[slice, slice] | None = None) -> _Disc | None:
+        """The green disc's rim and circle, or None. ``noisy_window``: a noisy (brightened) frame's colour window,
+        where ``gray`` is valid; None for any other frame."""
         prm = self.params
+        noisy = noisy_window is not None
+        # Amplified noise scatters a dim frame's rim points wider: the fit's limits open with it.
+        outlier_px, max_rms_px = (prm.dim_noisy_edge_outlier_px, prm.dim_noisy_max_rim_rms_px) if noisy else (prm.edge_outlier_px, _MAX_RIM_RMS_PX)
         contour = disc_contour(green, prm.min_disc_area_px)
         if contour is None:
             return None
@@ -535,10 +552,45 @@ class DefaultPipeline:
         # Contour pixels are the disc's outermost pixels; the edge is about half a pixel further out.
         start = candidates + 0.5 * normals - (x0, y0)
         refined = refine_edge_points(scalar, start, normals, prm.edge_search_px, kept=True)
-        if refined.points.shape[0] < 12:
+        fit = None
+        if refined.points.shape[0] >= 12:
+            fit = self._robust_rim(image_bgr, green, refined.points + (x0, y0), normals[refined.kept], roll, pitch, outlier_px)
+        if fit is None and noisy:
+            # Compressed dark colour is blocky (16-px blocks of chroma at dusk): the mask's outline strays from the
+            # rim by more than the search and its normals point anywhere. The rim is searched again, wider, on the
+            # brightness (full resolution, finer quantised), along the normals of a circle fitted to the outline.
+            again = self._rim_around_coarse_circle(gray, noisy_window, candidates, roll, pitch)
+            if again is not None:
+                fit = self._robust_rim(image_bgr, green, again[0], again[1], roll, pitch, outlier_px)
+                x0, y0, x1, y1 = again[2]
+        if fit is None:
             return None
-        edge_px = refined.points + (x0, y0)
-        normals = normals[refined.kept]
+        params, res, edge_px, edge_w = fit
+        rms_px = float(np.sqrt(np.mean(res**2))) * self.focal
+        # The H.264 stream carries colour at half resolution, so the rim's size is read again from the
+        # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
+        # the colour edge, which the deck's brightness texture cannot pull sideways.
+        refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, edge_w, params, roll, pitch)
+        if refit is not None:
+            params, edge_px, edge_w = refit
+        radius_px = params[0] * self.pad.disc_radius * self.focal
+        if rms_px > max_rms_px or not (0.02 < params[0] < 20.0):
+            return None
+        region = hull_mask(contour, (h, w))
+        border_w = to_level_plane(contour[~keep].astype(np.float64), self.camera, roll, pitch)
+        border_w = border_w[np.isfinite(border_w).all(axis=1)]
+        if border_inside(border_w, params, self.pad.disc_radius, prm.edge_outlier_px / self.focal) < prm.min_border_inside:
+            return None  # the green meets the border outside the circle: fitted to a sliver, which fits circles of many sizes
+        # The disc holds all the green around it: a circle fitted to part of the rim (the rest lost in dusk noise or
+        # glare) or to one piece of a disc a rope cuts in two leaves green just outside it.
+        tolerance = prm.green_tolerance_px / self.focal + prm.green_tolerance_rel * params[0] * self.pad.disc_radius
+        if border_inside(_green_near(green, params, self.pad.disc_radius, self.camera, roll, pitch), params, self.pad.disc_radius, tolerance) < prm.min_green_inside:
+            return None
+        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
+
+    def _robust_rim(self, image_bgr: np.ndarray, green: np.ndarray, edge_px: np.ndarray, normals: np.ndarray, roll: float, pitch: float, outlier_px: float) -> tuple | None:
+        """The rim's circle fitted robustly to edge points with their outward normals (image pixels):
+        ``(params, residuals, edge_px, edge_w)`` of the points kept, or None when most are not one circle."""
         # The disc's rim borders deck or sea; a green edge against the orange ring or the white H is
         # an inner edge (close above the pad) and must not be fitted as the rim.
         outside = _sample_bgr(image_bgr, edge_px + 2.0 * normals)
@@ -554,7 +606,7 @@ class DefaultPipeline:
         found = len(edge_w)
         try:
             params, res = fit_circle(edge_w, self.pad.disc_radius)
-            final_limit = prm.edge_outlier_px / self.focal
+            final_limit = outlier_px / self.focal
             for k in range(4):
                 limit = final_limit
                 if k < 3:  # robust passes at 3, 2, 1 × the residuals' spread: a straight rope edge along part of the
@@ -569,27 +621,53 @@ class DefaultPipeline:
                 params, res = fit_circle(edge_w, self.pad.disc_radius, initial=params)
         except PoseSolveError:
             return None
-        rms_px = float(np.sqrt(np.mean(res**2))) * self.focal
-        # The H.264 stream carries colour at half resolution, so the rim's size is read again from the
-        # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
-        # the colour edge, which the deck's brightness texture cannot pull sideways.
-        refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, edge_w, params, roll, pitch)
-        if refit is not None:
-            params, edge_px, edge_w = refit
-        radius_px = params[0] * self.pad.disc_radius * self.focal
-        if rms_px > 1.0 or not (0.02 < params[0] < 20.0):
+        return params, res, edge_px, edge_w
+
+    def _rim_around_coarse_circle(self, gray: np.ndarray, window: tuple[slice, slice], outline_px: np.ndarray, roll: float, pitch: float) -> tuple | None:
+        """Rim points on the brightness step along a coarse circle's normals: ``(edge_px, normals, box)`` or None.
+
+        The circle is fitted to the green's whole outline, whose blocks stray either way. The search spans
+        ``dim_rim_search_rel`` of its radius each way (the orange ring lies a third of the radius inside), on the
+        brightness smoothed by ``dim_rim_blur_px``: a symmetric blur leaves the half-way crossing of a step in place.
+        Only inside ``window``: ``gray`` holds nothing beyond it.
+        """
+        prm = self.params
+        outline_w = to_level_plane(outline_px, self.camera, roll, pitch)
+        outline_w = outline_w[np.isfinite(outline_w).all(axis=1)]
+        if len(outline_w) < 12:
             return None
-        region = hull_mask(contour, (h, w))
-        border_w = to_level_plane(contour[~keep].astype(np.float64), self.camera, roll, pitch)
-        border_w = border_w[np.isfinite(border_w).all(axis=1)]
-        if border_inside(border_w, params, self.pad.disc_radius, prm.edge_outlier_px / self.focal) < prm.min_border_inside:
-            return None  # the green meets the border outside the circle: fitted to a sliver, which fits circles of many sizes
-        # The disc holds all the green around it: a circle fitted to part of the rim (the rest lost in dusk noise or
-        # glare) or to one piece of a disc a rope cuts in two leaves green just outside it.
-        tolerance = prm.green_tolerance_px / self.focal + prm.green_tolerance_rel * params[0] * self.pad.disc_radius
-        if border_inside(_green_near(green, params, self.pad.disc_radius, self.camera, roll, pitch), params, self.pad.disc_radius, tolerance) < prm.min_green_inside:
+        try:
+            coarse, _ = fit_circle(outline_w, self.pad.disc_radius)
+        except PoseSolveError:
             return None
-        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
+        radius_w = coarse[0] * self.pad.disc_radius
+        radius_px = radius_w * self.focal
+        if not 2.0 < radius_px < 5000.0:
+            return None
+        count = int(np.clip(math.pi * radius_px, 48, prm.edge_points_max))  # a point every 2 px of rim
+        angle = np.linspace(0.0, 2.0 * math.pi, count, endpoint=False)
+        unit = np.column_stack((np.cos(angle), np.sin(angle)))
+        on = from_level_plane(coarse[1:] + radius_w * unit, self.camera, roll, pitch)
+        ahead = from_level_plane(coarse[1:] + (radius_w + 1.0 / self.focal) * unit, self.camera, roll, pitch)
+        normals = ahead - on
+        normals /= np.maximum(np.hypot(normals[:, 0], normals[:, 1]), 1e-12)[:, None]
+        half = max(prm.edge_search_px, prm.dim_rim_search_rel * radius_px)
+        rows, cols = window
+        ends = on[:, None, :] + normals[:, None, :] * np.array([-half, half])[None, :, None]
+        inside = np.isfinite(ends).all(axis=(1, 2))
+        ex, ey = ends[inside, :, 0], ends[inside, :, 1]
+        inside[inside] = ((ex >= cols.start + 2) & (ex < cols.stop - 2) & (ey >= rows.start + 2) & (ey < rows.stop - 2)).all(axis=1)
+        if inside.sum() < 12:
+            return None
+        on, normals, ends = on[inside], normals[inside], ends[inside]
+        m = int(math.ceil(prm.edge_search_px)) + 3
+        x0, y0 = (max(start, int(v) - m) for v, start in zip(ends.reshape(-1, 2).min(axis=0), (cols.start, rows.start)))
+        x1, y1 = (min(lim, int(v) + m + 1) for v, lim in zip(ends.reshape(-1, 2).max(axis=0), (cols.stop, rows.stop)))
+        darkness = -cv2.GaussianBlur(gray[y0:y1, x0:x1].astype(np.float32), (0, 0), prm.dim_rim_blur_px)  # the green is darker than the deck
+        refined = refine_edge_points(darkness, on - (x0, y0), normals, half, kept=True)
+        if len(refined.points) < 12:
+            return None
+        return refined.points + (x0, y0), normals[refined.kept], (x0, y0, x1, y1)
 
     def _luma_refit(self, gray, box, edge_px, edge_w, params, roll, pitch):
         """Re-measure the rim on the full-resolution brightness step and refit the circle.
@@ -759,6 +837,7 @@ class DefaultPipeline:
 
 _WINDOW_STEP_PX = 4  # the first look at every 4th pixel: a disc of min_disc_area_px always shows on it
 _WINDOW_MARGIN_PX = 20  # beyond the green seen on that look: its step, rim search, luma box and corner windows fit
+_MAX_RIM_RMS_PX = 1.0  # a daylight rim fit's largest rms residual (a dim frame's is dim_noisy_max_rim_rms_px)
 _WHITE_MIN_DN = 170.0  # darkest channel of the H's white in daylight (the deck is 100–140)
 _WHITE_OVER_DECK_DN = 25.0  # in an over-exposed frame, white is at least this much above the deck's level...
 _WHITE_MAX_DN = 240.0  # ...and never above this: the H saturates

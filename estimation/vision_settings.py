@@ -89,6 +89,13 @@ class DefaultVisionSettings(BaseModel):
     dim_noisy_gain: float = Field(ge=1, description="above this gain a dim frame is noisy: it is 3×3 box-filtered first (amplified noise scatters a dark pixel's hue) and only a fix with both the rim and the H or arrow is reported")
     dim_noisy_min_rim_points: int = Field(ge=12, description="fewest rim points a noisy frame's fix may rest on")
     dim_edge_bias_exponent: float = Field(ge=0, le=1, description="a brightened frame's shared edge error is edge_bias_px × gain**this")
+    dim_strong_smoothing_gain: float = Field(ge=1, description="above this gain a noisy frame is box-filtered 5×5 instead of 3×3")
+    dim_hue_widen_deg_per_gain: float = Field(ge=0, description="degrees per unit of gain that a noisy frame's colour boxes open each side of their hue")
+    dim_saturation_widen_per_gain: float = Field(ge=0, description="percent per unit of gain that a noisy frame's white and orange boxes open each side of their saturation")
+    dim_rim_search_rel: float = Field(gt=0, lt=0.3, description="share of the radius searched each way for a noisy frame's rim on the brightness, around a circle fitted to the green's outline")
+    dim_rim_blur_px: float = Field(ge=0, description="Gaussian σ in px smoothing the brightness that search reads")
+    dim_noisy_edge_outlier_px: float = Field(gt=0, description="a noisy frame's rim points farther than this from the fitted disc are dropped")
+    dim_noisy_max_rim_rms_px: float = Field(gt=0, description="largest rms residual of a noisy frame's rim fit")
     adaptive: AdaptiveColourSettings
 
 

@@ -179,3 +179,29 @@ def test_a_brightened_frames_height_sigma_covers_its_shared_edge_error(render, s
             normalised.append((est.z - z) / math.sqrt(est.covariance[2, 2]))
     assert len(normalised) >= 4, normalised
     assert max(abs(v) for v in normalised) < 3.0, np.round(normalised, 2)
+
+
+@pytest.mark.parametrize("z", [1.3, 2.5, 4.0])
+def test_a_darker_dusk_pad_is_found_within_its_sigma(render, settings, camera, z):
+    """Darker still (exposure 0.22, gamma 1.6, 4 DN of noise, JPEG): the raw green is a few DN, its compressed
+    colour comes in blocks and its hue scatters over 100–140°. Before the boxes opened with the gain and the
+    rim was searched again on the brightness, all 12 frames like these were lost (11 found now), and calibration
+    found the pad in 41 % of its dusk_dark frames 0.8–6 m up."""
+    lighting = Lighting(sun_elevation_rad=math.radians(55.0), exposure=0.22, gamma=1.6)
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    found = []
+    for seed, (x, y, yaw_deg) in enumerate(((0.1, -0.05, 25.0), (-0.3, 0.2, 140.0), (0.25, 0.3, -70.0), (-0.1, -0.35, -160.0))):
+        image, attitude = render(x, y, z, yaw_deg=yaw_deg, seed=10 + seed, lighting=lighting, effects=CameraEffects(noise_sigma=4.0))
+        pipeline.reset()
+        est = pipeline.process(jpeg(image, 75), attitude, 0.0).estimate
+        if est is None:
+            continue
+        truth = np.array([x, y, z])
+        pose = est if est.kind == "pose" else None
+        if pose is not None:
+            err = np.array([pose.x, pose.y, pose.z]) - truth
+            assert np.all(np.abs(err) < 3.0 * pose.std[:3]), (seed, err, pose.std[:3])
+        else:
+            assert abs(est.z - z) < 3.0 * math.sqrt(est.covariance[2, 2]), (seed, est.z, est.covariance[2, 2])
+        found.append(seed)
+    assert len(found) >= 3, f"found in {len(found)} of 4 frames"

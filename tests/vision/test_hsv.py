@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from estimation.hsv import HsvRange, learn_range, segment, segment_all, to_hsv, to_opencv_bounds
+from estimation.hsv import HsvRange, learn_range, segment, segment_all, to_hsv, to_opencv_bounds, widened
 
 
 def test_bounds_convert_to_opencv_scale():
@@ -70,3 +70,17 @@ def test_learning_follows_a_darker_green_and_keeps_hue_of_white():
 def test_learning_ignores_too_few_samples():
     current = HsvRange(h=(105, 135), s=(85, 100), v=(15, 60))
     assert learn_range(np.zeros((5, 3), np.uint8), current, 0.5, 3.0, (20.0, 20.0, 20.0)) == current
+
+
+def test_a_box_widens_through_zero_degrees_and_never_past_the_circle():
+    """A noisy frame's boxes open with its gain: the orange's hue runs on through 0° (a wrap), the green's stays
+    one span, a box that would close the circle spans all of it, and saturation stops at 0 and 100 %."""
+    orange = widened(HsvRange(h=(21, 51), s=(85, 100), v=(30, 100)), 25.0, 20.0)
+    assert orange.h == (356.0, 76.0) and orange.s == (65.0, 100.0) and orange.v == (30.0, 100.0)
+    assert len(to_opencv_bounds(orange)) == 2
+    hsv = np.array([[[178, 230, 200], [5, 230, 200], [40, 230, 200], [100, 230, 200]]], np.uint8)  # 356°, 10°, 80°, 200°
+    assert (segment(hsv, orange)[0] > 0).tolist() == [True, True, False, False]
+    assert widened(HsvRange(h=(105, 135), s=(40, 100), v=(3, 100)), 20.0).h == (85.0, 155.0)
+    assert widened(HsvRange(h=(300, 340), s=(0, 100), v=(0, 100)), 20.0).h == (280.0, 360.0)
+    assert widened(HsvRange(h=(0, 360), s=(0, 15), v=(30, 100)), 30.0, 20.0) == HsvRange(h=(0, 360), s=(0, 35), v=(30, 100))
+    assert widened(HsvRange(h=(340, 20), s=(50, 100), v=(50, 100)), 170.0).h == (0.0, 360.0)
