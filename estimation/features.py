@@ -214,6 +214,7 @@ def refine_edge_points(
     step_px: float = 0.5,
     min_contrast: float = 10.0,
     kept: bool = False,
+    passes: int = 1,
 ) -> EdgeProfile:
     """Move each edge point along its outward normal to where the scalar crosses half-way.
 
@@ -221,10 +222,17 @@ def refine_edge_points(
     an unbiased edge locator for a blurred step (unlike the gradient peak of
     an asymmetric profile), and is found by linear interpolation between
     samples. Points without a clear step (contrast below ``min_contrast``) or
-    with several crossings are dropped.
+    with several crossings are dropped. With ``passes`` > 1 each later pass
+    reads the crossing again from a window centred on the previous one: a
+    window off the edge cuts a blurred step's ramp short on one side, which
+    moves the half-way level and so the crossing.
     """
     if len(points) == 0:
         return EdgeProfile(np.zeros((0, 2)), np.zeros(0), np.zeros(0, int) if kept else None)
+    if passes > 1:
+        first = refine_edge_points(scalar, points, normals, half_length_px, step_px, min_contrast, True, passes - 1)
+        again = refine_edge_points(scalar, first.points, normals[first.kept], half_length_px, step_px, min_contrast, True)
+        return EdgeProfile(again.points, again.contrast, first.kept[again.kept] if kept else None)
     offsets = np.arange(-half_length_px, half_length_px + 1e-9, step_px)
     xs = (points[:, 0:1] + normals[:, 0:1] * offsets[None, :]).astype(np.float32)
     ys = (points[:, 1:2] + normals[:, 1:2] * offsets[None, :]).astype(np.float32)

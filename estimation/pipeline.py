@@ -549,9 +549,11 @@ class DefaultPipeline:
         m = int(math.ceil(prm.edge_search_px)) + 3
         x0, y0, x1, y1 = max(0, x - m), max(0, y - m), min(w, x + bw + m), min(h, y + bh + m)
         scalar = greenness(image_bgr[y0:y1, x0:x1])
-        # Contour pixels are the disc's outermost pixels; the edge is about half a pixel further out.
+        # Contour pixels are the disc's outermost pixels; the edge is about half a pixel further out. The crossing is
+        # read again from a window centred on the first: a window off the edge (a blurred or shadowed disc's mask
+        # shrinks) cuts its ramp short on one side and moves the half-way level (far discs in blur were 5 % small).
         start = candidates + 0.5 * normals - (x0, y0)
-        refined = refine_edge_points(scalar, start, normals, prm.edge_search_px, kept=True)
+        refined = refine_edge_points(scalar, start, normals, prm.edge_search_px, kept=True, passes=2)
         fit = None
         if refined.points.shape[0] >= 12:
             fit = self._robust_rim(image_bgr, green, refined.points + (x0, y0), normals[refined.kept], roll, pitch, outlier_px)
@@ -684,7 +686,7 @@ class DefaultPipeline:
         ahead = from_level_plane(w + n_w * (1.0 / self.focal), self.camera, roll, pitch)
         normals = ahead - edge_px
         normals /= np.maximum(np.hypot(normals[:, 0], normals[:, 1]), 1e-12)[:, None]
-        refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=15.0)
+        refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=15.0, passes=2)
         if len(refined.points) < max(12, 0.6 * len(edge_px)):
             return None
         px = refined.points + (x0, y0)

@@ -70,3 +70,21 @@ def test_fit_is_ellipse_specific():
     e = fit_ellipse(np.column_stack((np.cosh(t), np.sinh(t))))
     a, b, c = e.conic[:3]
     assert 4 * a * c - b * b > 0
+
+
+def test_an_edge_is_read_from_a_window_centred_on_it():
+    """A step blurred over 4 px, searched ±3 px from a start 2 px inside it (a blurred or shadowed disc's colour
+    mask shrinks): one pass takes a point on the ramp for the outside level, and the half-way crossing moves inwards
+    with it; a second pass centred on the first crossing sees both plateaus. Far discs in blur were 5 % small
+    (heights 5 % long) this way."""
+    from estimation.features import refine_edge_points
+
+    edge = 40.3
+    columns = np.arange(80, dtype=np.float32)
+    profile = 200.0 - 150.0 * np.clip((columns - edge) / 4.0 + 0.5, 0.0, 1.0)  # inside bright, a 4-px linear ramp
+    scalar = np.repeat(profile[None, :], 20, axis=0).astype(np.float32)
+    start, outward = np.array([[edge - 2.0, 10.0]]), np.array([[1.0, 0.0]])
+    once = refine_edge_points(scalar, start, outward, 3.0).points[0, 0]
+    twice = refine_edge_points(scalar, start, outward, 3.0, passes=2).points[0, 0]
+    assert once - edge < -0.5
+    assert abs(twice - edge) < 0.1
