@@ -326,6 +326,10 @@ class DefaultPipeline:
                 corner_sim = solve_similarity(best_points[0], best_points[1], sigma_pt, np.zeros((0, 2)), self.pad.disc_radius, sigma_edge)
             except PoseSolveError:
                 corner_sim = None
+        if corner_sim is not None and circle_sim is not None and self._corners_disagree(corner_sim, circle_sim, yaw_meas, disc.radius_px, bias_px):
+            # Methods that disagree beyond their σ are not fused: in motion blur six corners matched a pattern 8°
+            # off and sized the pad 7 % small, where the rim and the arrow were right. The corners are left out.
+            best_points, corner_sim = None, None
 
         fused_sim, used = None, ()
         if best_points is not None and len(best_points[0]) >= 1 and (disc is not None or len(best_points[0]) >= 2):
@@ -413,6 +417,21 @@ class DefaultPipeline:
             self._learn(image_bgr, fused_sim, roll, pitch)
         features = self._features(disc, best_points, fused_sim, roll, pitch, half_turn is not None, per_method)
         return VisionResult(estimate, per_method, features, self.name, "fused")
+
+    def _corners_disagree(self, corners: Similarity, circle: Similarity, yaw_meas: YawMeasurement | None, radius_px: float, bias_px: float) -> bool:
+        """Whether the H's corners alone size the pad unlike the rim, or turn it unlike the arrow's correlation
+        (modulo the H's half-turn), by more than ``method_agreement_sigma`` of their joint σ. Each side's share of
+        the frame's edge error counts (it is not common to both)."""
+        limit = self.params.method_agreement_sigma
+        edge_var = (circle.scale * bias_px / max(radius_px, 1e-9)) ** 2
+        if abs(corners.scale - circle.scale) > limit * math.sqrt(corners.covariance[0, 0] + circle.covariance[0, 0] + 2.0 * edge_var):
+            return True
+        if yaw_meas is None:
+            return False
+        turn = wrap_angle(corners.yaw - _nearest_half_turn(yaw_meas.yaw, corners.yaw))
+        arm_px = corners.scale * self._h_arm * self.focal
+        yaw_var = corners.covariance[1, 1] + yaw_meas.sigma**2 + 2.0 * (bias_px / max(arm_px, 1e-9)) ** 2 + 2.0 * math.radians(self.params.yaw_sigma_floor_deg) ** 2
+        return abs(turn) > limit * math.sqrt(yaw_var)
 
     def _decide_half_turn(self, sim: Similarity, contrast, yaw_meas: YawMeasurement | None, timestamp: float) -> tuple[Similarity, str | None]:
         """Which of the H's two half-turns this frame shows: ``(pose, "arrow")``, ``(pose, "tracking")`` or ``(pose, None)``.

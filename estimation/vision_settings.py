@@ -89,6 +89,7 @@ class DefaultVisionSettings(BaseModel):
     dim_noisy_gain: float = Field(ge=1, description="above this gain a dim frame is noisy: it is 3×3 box-filtered first (amplified noise scatters a dark pixel's hue) and only a fix with both the rim and the H or arrow is reported")
     dim_noisy_min_rim_points: int = Field(ge=12, description="fewest rim points a noisy frame's fix may rest on")
     dim_edge_bias_exponent: float = Field(ge=0, le=1, description="a brightened frame's shared edge error is edge_bias_px × gain**this")
+    method_agreement_sigma: float = Field(gt=0, description="the H's corners alone must size the pad as the rim does and turn it as the arrow does within this many joint σ, or they are left out")
     dim_strong_smoothing_gain: float = Field(ge=1, description="above this gain a noisy frame is box-filtered 5×5 instead of 3×3")
     dim_hue_widen_deg_per_gain: float = Field(ge=0, description="degrees per unit of gain that a noisy frame's colour boxes open each side of their hue")
     dim_saturation_widen_per_gain: float = Field(ge=0, description="percent per unit of gain that a noisy frame's white and orange boxes open each side of their saturation")

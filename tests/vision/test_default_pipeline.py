@@ -391,3 +391,26 @@ def test_a_yaw_from_one_corner_and_the_rim_carries_the_rims_error(render, settin
         one_corner += len(result.features.corner_points) == 1
         assert abs(yaw_error_deg(pose.yaw, yaw)) < 3 * math.degrees(math.sqrt(pose.covariance[3, 3])), (seed, yaw_error_deg(pose.yaw, yaw), math.degrees(math.sqrt(pose.covariance[3, 3])))
     assert one_corner >= 4
+
+
+def test_corners_that_size_or_turn_the_pad_unlike_the_rim_and_arrow_are_left_out(default_pipeline):
+    """Methods that disagree beyond their σ are not fused: in motion blur six or seven corners matched a pattern
+    4.7–8.2° off (4.3–4.5σ) or 7 % small, where the rim and the arrow's correlation were right. The H alone fixes
+    the yaw modulo a half-turn, so corners half a turn from the arrow agree with it."""
+    from estimation.pose import Similarity
+    from estimation.yaw import YawMeasurement
+
+    cov = np.diag([1e-6, math.radians(0.5) ** 2, 1e-6, 1e-6])
+    rim = Similarity(0.5, 0.0, 0.1, 0.2, cov, 1.0)
+    arrow = YawMeasurement(0.3, math.radians(0.8), 0.8, 0.3, 0.3 + math.pi, True)
+    radius_px = 0.5 * default_pipeline.pad.disc_radius * default_pipeline.focal
+
+    def corners(scale, yaw):
+        return Similarity(scale, yaw, 0.1, 0.2, cov, 1.0)
+
+    disagree = default_pipeline._corners_disagree
+    assert not disagree(corners(0.5, 0.3), rim, arrow, radius_px, 0.5)
+    assert not disagree(corners(0.5, 0.3 + math.pi + math.radians(1.0)), rim, arrow, radius_px, 0.5)
+    assert disagree(corners(0.5 * 0.93, 0.3), rim, arrow, radius_px, 0.5)
+    assert disagree(corners(0.5, 0.3 + math.radians(8.0)), rim, arrow, radius_px, 0.5)
+    assert not disagree(corners(0.5, 0.3 + math.radians(8.0)), rim, None, radius_px, 0.5)  # no arrow: nothing to turn against
