@@ -378,7 +378,10 @@ class DefaultPipeline:
         if yaw_observed:
             fused_sim, half_turn = self._decide_half_turn(fused_sim, contrast, yaw_meas, timestamp)
             weak_match = yaw_meas is not None and yaw_meas.peak < prm.yaw_only_min_peak
-            if (half_turn != "arrow" or weak_match) and "corners" not in used and circle_sim is not None:
+            # One corner is no check of a yaw either: the H has eight leg ends alike, and a yaw that is off puts one of
+            # them on it as readily (a partial view with a rope: 74° off, σ 1°).
+            confirmed = "corners" in used and len(best_points[0]) >= 2
+            if (half_turn != "arrow" or weak_match) and not confirmed and circle_sim is not None:
                 # The yaw came from the arrow's correlation alone, and the arrow is not where it puts it (either way
                 # round), or the pattern matched too little of itself there: nothing confirms that yaw (a rope across
                 # the ring pulls the correlation 80° off; a sliver of the pad in view, or blur, matched 0.35 at 140°).

@@ -30,3 +30,12 @@ def test_a_subset_of_conditions_draws_the_frames_the_full_study_does():
 
 def test_every_light_condition_is_listed():
     assert len(calibration._conditions()) >= 6
+
+
+def test_no_wrong_yaw_on_a_seed_the_pipeline_was_not_tuned_on():
+    """Seed 6's ropes and feet (held out): a pad mostly out of view with a rope across it matched one leg end of
+    the H to a yaw 74° off and reported it with σ 1°. One corner confirms no yaw: the H has eight leg ends alike."""
+    args = argparse.Namespace(frames=64, negatives=0, conditions="rope_and_foot", seed=6, pipeline="default", config=None)
+    result = calibration.run(args)["conditions"]["rope_and_foot"]
+    assert result["reported"] > 40
+    assert result["wrong_yaw"] == 0

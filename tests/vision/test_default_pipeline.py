@@ -371,24 +371,32 @@ def test_red_bled_from_the_ring_does_not_confirm_a_rim_fitted_too_large(render, 
         assert abs(height - z) < 3 * math.sqrt(cov[2, 2]), (height, math.sqrt(cov[2, 2]))
 
 
-def test_a_yaw_from_one_corner_and_the_rim_carries_the_rims_error(render, settings, camera):
+def test_a_yaw_from_one_corner_and_the_rim_carries_the_rims_error_or_is_not_reported(render, settings, camera):
     """0.42 m up, a colour cast, the arrow out of view: the rim (part of it) and one H corner are all there is.
     The corner turns the pattern about the rim's centre, so the centre's error turns it too; without that the
-    fix claimed a yaw σ of 0.5° and was 2.7° off (calibration seed 5)."""
+    fix claimed a yaw σ of 0.5° and was 2.7° off (calibration seed 5). Unconfirmed by the arrow, one corner is no
+    check of the correlation's yaw (the H has eight leg ends alike): then only the position is reported."""
     x, y, z, yaw = -0.2785, 0.2634, 0.4185, -32.667
     lighting = Lighting(sun_elevation_rad=1.0907, sun_azimuth_rad=-2.7007, tint_bgr=(0.7946, 0.9050, 1.1087))
     pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
     one_corner = 0
+    c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
     for seed in range(8):
         image, attitude = render(x, y, z, roll_deg=8.437, pitch_deg=-8.263, yaw_deg=yaw, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=1.17, noise_bank=4))
         image = jpeg(image, 84)
         pipeline.reset()
         result = pipeline.process(image, (attitude[0] + 0.0142, attitude[1] - 0.0106), 0.0)  # that frame's navdata tilt error
         est = result.estimate
-        assert est is not None and est.kind != "relative", (seed, result.note)
+        assert est is not None, (seed, result.note)
+        single = len(result.features.corner_points) == 1
+        one_corner += single
+        if est.kind == "relative":
+            err = np.asarray(est.relative_position_body) - np.array([-(c * x + s * y), s * x - c * y, -z])
+            assert np.all(np.abs(err) < 3.0 * np.sqrt(np.diag(est.relative_covariance))), (seed, err)
+            continue
+        assert not single or "arrow" in est.methods, (seed, est.methods)
         poses = (est,) if est.kind == "pose" else est.hypotheses
         pose = min(poses, key=lambda p: abs(yaw_error_deg(p.yaw, yaw)))
-        one_corner += len(result.features.corner_points) == 1
         assert abs(yaw_error_deg(pose.yaw, yaw)) < 3 * math.degrees(math.sqrt(pose.covariance[3, 3])), (seed, yaw_error_deg(pose.yaw, yaw), math.degrees(math.sqrt(pose.covariance[3, 3])))
     assert one_corner >= 4
 
