@@ -671,10 +671,9 @@ class DefaultPipeline:
         count = int(np.clip(math.pi * radius_px, 48, prm.edge_points_max))  # a point every 2 px of rim
         angle = np.linspace(0.0, 2.0 * math.pi, count, endpoint=False)
         unit = np.column_stack((np.cos(angle), np.sin(angle)))
-        on = from_level_plane(coarse[1:] + radius_w * unit, self.camera, roll, pitch)
-        ahead = from_level_plane(coarse[1:] + (radius_w + 1.0 / self.focal) * unit, self.camera, roll, pitch)
-        normals = ahead - on
-        normals /= np.maximum(np.hypot(normals[:, 0], normals[:, 1]), 1e-12)[:, None]
+        rim_w = coarse[1:] + radius_w * unit
+        on = from_level_plane(rim_w, self.camera, roll, pitch)
+        normals = self._outward_normals(rim_w, coarse[1:], on, roll, pitch)
         half = max(prm.edge_search_px, prm.dim_rim_search_rel * radius_px)
         rows, cols = window
         ends = on[:, None, :] + normals[:, None, :] * np.array([-half, half])[None, :, None]
@@ -693,6 +692,14 @@ class DefaultPipeline:
             return None
         return refined.points + (x0, y0), normals[refined.kept], (x0, y0, x1, y1)
 
+    def _outward_normals(self, points_w: np.ndarray, centre_w: np.ndarray, points_px: np.ndarray, roll: float, pitch: float) -> np.ndarray:
+        """Image-plane unit normals pointing away from ``centre_w`` at level-plane points (``points_px`` their image):
+        a step of one pixel's worth outward on the level plane, mapped back into the image."""
+        d = points_w - centre_w
+        outward = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+        normals = from_level_plane(points_w + outward * (1.0 / self.focal), self.camera, roll, pitch) - points_px
+        return normals / np.maximum(np.hypot(normals[:, 0], normals[:, 1]), 1e-12)[:, None]
+
     def _luma_refit(self, gray, box, edge_px, edge_w, params, roll, pitch):
         """Re-measure the rim on the full-resolution brightness step and refit the circle.
 
@@ -702,12 +709,7 @@ class DefaultPipeline:
         """
         x0, y0, x1, y1 = box
         luma = -gray[y0:y1, x0:x1].astype(np.float32)
-        w = edge_w  # the colour edge's level-plane points, already mapped
-        d = w - params[1:]
-        n_w = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
-        ahead = from_level_plane(w + n_w * (1.0 / self.focal), self.camera, roll, pitch)
-        normals = ahead - edge_px
-        normals /= np.maximum(np.hypot(normals[:, 0], normals[:, 1]), 1e-12)[:, None]
+        normals = self._outward_normals(edge_w, params[1:], edge_px, roll, pitch)  # the colour edge's points, already mapped
         refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=15.0, passes=2)
         if len(refined.points) < max(12, 0.6 * len(edge_px)):
             return None
