@@ -155,6 +155,7 @@ class _Disc:
     radius_px: float
     region: np.ndarray
     complete: bool
+    edge_bias_px: float  # the error its rim points share: larger where the brightness refit failed (colour edge alone)
 
 
 @dataclass
@@ -212,7 +213,8 @@ class DefaultPipeline:
         # At dusk the colours are right but too dark for the boxes: the frame is brought to daylight brightness.
         normalised = normalise_brightness(image_bgr, prm.dim_percentile, prm.dim_below_dn, prm.dim_target_dn, prm.dim_max_gain, prm.dim_noisy_gain, prm.dim_fade, prm.dim_strong_smoothing_gain)
         image_bgr = normalised.image_bgr
-        bias_px = prm.edge_bias_px * normalised.gain**prm.dim_edge_bias_exponent  # a brightened frame's edges share more error
+        bias_gain = normalised.gain**prm.dim_edge_bias_exponent  # a brightened frame's edges share more error
+        bias_px = prm.edge_bias_px * bias_gain
         # Colour and brightness are only needed where green can be: the relaxed box holds the strict one.
         second_look = _second_look(profile.green, self.profile.green)
         looks = (profile.green, second_look)
@@ -247,6 +249,7 @@ class DefaultPipeline:
             region = green_hull(first_green, prm.min_disc_area_px)
         if region is None:
             return self._nothing("no green disc in view")
+        rim_bias_px = disc.edge_bias_px * bias_gain if disc is not None else bias_px
         # Everything after the green mask only looks inside the pad's region of the frame.
         rx, ry, rw, rh = cv2.boundingRect(region)
         roi = (slice(ry, ry + rh), slice(rx, rx + rw))
@@ -326,7 +329,11 @@ class DefaultPipeline:
                 corner_sim = solve_similarity(best_points[0], best_points[1], sigma_pt, np.zeros((0, 2)), self.pad.disc_radius, sigma_edge)
             except PoseSolveError:
                 corner_sim = None
-        if corner_sim is not None and circle_sim is not None and self._corners_disagree(corner_sim, circle_sim, yaw_meas, disc.radius_px, bias_px):
+        if disc is None and best_points is not None and (corner_sim or best_hyp).scale * self.pad.h_leg_width_y * self.focal < 2 * prm.corner_window_px:
+            # Without the rim nothing checks the H's corners, and legs narrower than cornerSubPix's window let it settle
+            # beside them: 3.1–3.2 m up, corners alone sized the pad 12 % small and turned it 5.8° (seeds 2 and 4).
+            best_points, corner_sim = None, None
+        if corner_sim is not None and circle_sim is not None and self._corners_disagree(corner_sim, circle_sim, yaw_meas, disc.radius_px, rim_bias_px):
             # Methods that disagree beyond their σ are not fused: in motion blur six corners matched a pattern 8°
             # off and sized the pad 7 % small, where the rim and the arrow were right. The corners are left out.
             best_points, corner_sim = None, None
@@ -345,16 +352,17 @@ class DefaultPipeline:
         if fused_sim is not None and circle_sim is not None and len(best_points[0]) == 1:
             # One corner turns the pattern about the rim's centre, so the rim's own error (a partial arc's, mostly)
             # turns it too: 0.4–0.8 m up such fixes were 2–3.4° off with a yaw σ of 0.5°.
-            centre_var = 0.5 * (circle_sim.covariance[2, 2] + circle_sim.covariance[3, 3]) + (bias_px / self.focal) ** 2
-            arm = fused_sim.scale * float(np.hypot(*best_points[0][0]))
             cov = fused_sim.covariance.copy()
-            cov[1, 1] += centre_var / max(arm, 1e-9) ** 2
+            cov[1, 1] += self._turn_about_rim_centre_var(circle_sim, rim_bias_px, fused_sim.scale * float(np.hypot(*best_points[0][0])))
             fused_sim = dataclasses.replace(fused_sim, covariance=cov)
         if fused_sim is not None and yaw_meas is not None and len(best_points[0]) < 4:
             # Few corners: let the whole-pattern yaw share the vote (modulo the H's half-turn, decided below).
             fused_sim = _fuse_yaw(fused_sim, _nearest_half_turn(yaw_meas.yaw, fused_sim.yaw), yaw_meas.sigma)
         if fused_sim is None and yaw_meas is not None:
-            fused_sim = Similarity(circle_sim.scale, yaw_meas.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, yaw_meas.sigma), circle_sim.rms)
+            # The pattern is correlated about the rim's centre, so the centre's error turns it too (0.4–0.5 m up, partial
+            # views: 2.1–2.2° off with a yaw σ of 0.5°).
+            turn_var = self._turn_about_rim_centre_var(circle_sim, rim_bias_px, circle_sim.scale * self._h_arm)
+            fused_sim = Similarity(circle_sim.scale, yaw_meas.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, math.sqrt(yaw_meas.sigma**2 + turn_var)), circle_sim.rms)
             used = ("ellipse", "arrow")
         yaw_observed = fused_sim is not None
         if fused_sim is None and circle_sim is not None:
@@ -388,9 +396,9 @@ class DefaultPipeline:
                 fused_sim, used, yaw_observed, half_turn = circle_sim, ("ellipse",), False, None
             used = tuple(m for m in used if m != "arrow") + ((half_turn,) if half_turn is not None else ())
         residual = disc.rms_px if disc is not None else 0.0
-        fused_sim = self._with_systematic(fused_sim, bias_px)
+        fused_sim = self._with_systematic(fused_sim, rim_bias_px if disc is not None else bias_px)
         if circle_sim is not None:
-            circle_sim = self._with_systematic(circle_sim, bias_px)
+            circle_sim = self._with_systematic(circle_sim, rim_bias_px)
         if corner_sim is not None:
             corner_sim = self._with_systematic(corner_sim, bias_px)
         estimate = self._report(fused_sim, roll, pitch, att_sigma, yaw_observed, half_turn is not None, timestamp, used, residual)
@@ -420,6 +428,12 @@ class DefaultPipeline:
             self._learn(image_bgr, fused_sim, roll, pitch)
         features = self._features(disc, best_points, fused_sim, roll, pitch, half_turn is not None, per_method)
         return VisionResult(estimate, per_method, features, self.name, "fused")
+
+    def _turn_about_rim_centre_var(self, circle: Similarity, bias_px: float, arm: float) -> float:
+        """Yaw variance from turning a feature ``arm`` from the rim's centre (level-plane units) about a centre that is
+        itself uncertain: the rim fit's own centre variance (a partial arc's, mostly) and its shared edge error."""
+        centre_var = 0.5 * (circle.covariance[2, 2] + circle.covariance[3, 3]) + (bias_px / self.focal) ** 2
+        return centre_var / max(arm, 1e-9) ** 2
 
     def _corners_disagree(self, corners: Similarity, circle: Similarity, yaw_meas: YawMeasurement | None, radius_px: float, bias_px: float) -> bool:
         """Whether the H's corners alone size the pad unlike the rim, or turn it unlike the arrow's correlation
@@ -595,8 +609,10 @@ class DefaultPipeline:
         # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
         # the colour edge, which the deck's brightness texture cannot pull sideways.
         refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, edge_w, params, roll, pitch)
+        edge_bias_px = prm.colour_edge_bias_px
         if refit is not None:
             params, edge_px, edge_w = refit
+            edge_bias_px = prm.edge_bias_px
         radius_px = params[0] * self.pad.disc_radius * self.focal
         if rms_px > max_rms_px or not (0.02 < params[0] < 20.0):
             return None
@@ -610,7 +626,7 @@ class DefaultPipeline:
         tolerance = prm.green_tolerance_px / self.focal + prm.green_tolerance_rel * params[0] * self.pad.disc_radius
         if border_inside(_green_near(green, params, self.pad.disc_radius, self.camera, roll, pitch), params, self.pad.disc_radius, tolerance) < prm.min_green_inside:
             return None
-        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour))
+        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour), edge_bias_px)
 
     def _robust_rim(self, image_bgr: np.ndarray, green: np.ndarray, edge_px: np.ndarray, normals: np.ndarray, roll: float, pitch: float, outlier_px: float) -> tuple | None:
         """The rim's circle fitted robustly to edge points with their outward normals (image pixels):
@@ -739,7 +755,7 @@ class DefaultPipeline:
         sigma = max(self.params.edge_sigma_px, disc.rms_px) / self.focal
         try:
             inv = np.linalg.inv(jac.T @ jac)
-            c3 = inv * sigma**2 + _arc_bias_covariance(inv @ jac.T, d, self.params.edge_bias_px / self.focal)
+            c3 = inv * sigma**2 + _arc_bias_covariance(inv @ jac.T, d, disc.edge_bias_px / self.focal)
         except np.linalg.LinAlgError:
             c3 = np.eye(3)
         cov = np.zeros((4, 4))

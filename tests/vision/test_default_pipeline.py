@@ -422,3 +422,82 @@ def test_corners_that_size_or_turn_the_pad_unlike_the_rim_and_arrow_are_left_out
     assert disagree(corners(0.5 * 0.93, 0.3), rim, arrow, radius_px, 0.5)
     assert disagree(corners(0.5, 0.3 + math.radians(8.0)), rim, arrow, radius_px, 0.5)
     assert not disagree(corners(0.5, 0.3 + math.radians(8.0)), rim, None, radius_px, 0.5)  # no arrow: nothing to turn against
+
+
+@pytest.mark.parametrize(
+    ("x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg", "navdata_error", "kwargs", "quality"),
+    [
+        # A pale rope across a disc the view's corner cuts (calibration seed 4): corners alone sized it 12 % small.
+        (0.7139, 1.6638, 3.2051, -7.351, 5.221, 102.656, (0.0014, 0.0069),
+         dict(effects=CameraEffects(noise_sigma=2.94), occluders=(Occluder(((-2.1043, 2.1501), (-2.0944, 2.1614), (2.4129, -1.7990), (2.4029, -1.8102)), (200, 200, 190)),)), 65),
+        # 3.8-px motion blur (seed 2): corners alone turned it 5.8°.
+        (-0.8586, 0.1970, 3.1231, -2.705, 6.717, -11.209, (-0.0028, 0.0128), dict(effects=CameraEffects(noise_sigma=1.14, blur_px=(-3.406, -1.576))), 91),
+    ],
+)
+def test_the_h_alone_is_not_trusted_where_its_legs_are_narrower_than_the_corner_window(render, settings, camera, x, y, z, roll_deg, pitch_deg, yaw_deg, navdata_error, kwargs, quality):
+    """Without the rim nothing checks the H's corners, and 3.1–3.2 m up its legs are 4.7 px wide, under cornerSubPix's
+    7-px window: the window settles beside them, and the corners fit a pattern that agrees with itself. Such a frame
+    reports the rim's fix, or nothing; whatever it reports is within 3σ."""
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    leg_px = settings.pad.h_leg_width_y * camera.fx / z
+    assert leg_px < 2 * settings.vision.default.corner_window_px
+    for seed in range(8):
+        image, attitude = render(x, y, z, roll_deg=roll_deg, pitch_deg=pitch_deg, yaw_deg=yaw_deg, seed=seed, **kwargs)
+        pipeline.reset()
+        est = pipeline.process(jpeg(image, quality), (attitude[0] + navdata_error[0], attitude[1] + navdata_error[1]), 0.0).estimate
+        if est is None:
+            continue
+        assert "ellipse" in est.methods, (seed, est.methods)
+        if est.kind == "relative":
+            continue
+        pose = est if est.kind == "pose" else min(est.hypotheses, key=lambda p: abs(yaw_error_deg(p.yaw, yaw_deg)))
+        assert abs(pose.z - z) < 3.0 * math.sqrt(pose.covariance[2, 2]), (seed, pose.z, math.sqrt(pose.covariance[2, 2]))
+
+
+def test_a_rim_on_the_colour_edge_alone_carries_the_colour_edges_larger_shared_error(default_pipeline, settings):
+    """Colour is carried at half resolution, so where the brightness step does not confirm the rim (here the green is
+    as bright as the deck) the rim rests on the colour edge alone and its shared error is the colour edge's: 27 of
+    the 28 heights beyond 2.5σ in the calibration probes (seeds 2–5) were such fixes."""
+    profile = settings.vision.hsv_profiles["sim"].green
+    prm = settings.vision.default
+    assert prm.colour_edge_bias_px > prm.edge_bias_px
+    found = {}
+    for name, green_bgr, deck in (("darker", (0, 100, 0), 120), ("as bright", (0, 140, 0), 82)):
+        image = np.full((360, 640, 3), deck, np.uint8)
+        cv2.circle(image, (320, 180), 40, green_bgr, -1, cv2.LINE_AA)
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        disc = default_pipeline._find_disc(image, gray, segment(to_hsv(image), profile), 0.0, 0.0)
+        assert disc is not None and disc.radius_px == pytest.approx(40.0, abs=1.0), name
+        found[name] = disc
+    assert found["darker"].edge_bias_px == prm.edge_bias_px
+    assert found["as bright"].edge_bias_px == prm.colour_edge_bias_px
+    sim = {name: default_pipeline._circle_similarity(disc) for name, disc in found.items()}
+    assert sim["as bright"].covariance[0, 0] > sim["darker"].covariance[0, 0]
+
+
+@pytest.mark.parametrize(
+    ("x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg", "navdata_error", "kwargs", "quality"),
+    [
+        # 7.9-px motion blur, 0.49 m up, part of the disc out of view (calibration seed 5): 2.2° off, σ 0.54°.
+        (0.3580, 0.0485, 0.4879, -7.969, -7.48, 177.877, (0.0044, -0.0008), dict(effects=CameraEffects(noise_sigma=2.92, blur_px=(-7.167, -3.421))), 61),
+        # A pale rope, 0.38 m up (seed 4): 2.1° off, σ 0.51°.
+        (0.2563, -0.2404, 0.3798, 3.804, -6.812, 147.342, (-0.0001, 0.0192),
+         dict(effects=CameraEffects(noise_sigma=1.83), occluders=(Occluder(((-2.8063, 1.0814), (-2.7999, 1.0950), (2.6334, -1.4505), (2.6270, -1.4641)), (200, 200, 190)),)), 70),
+    ],
+)
+def test_a_yaw_from_the_arrow_about_a_partial_rims_centre_carries_the_centres_error(render, settings, camera, x, y, z, roll_deg, pitch_deg, yaw_deg, navdata_error, kwargs, quality):
+    """The pattern is correlated about the rim's centre, so close above the pad, where a partial arc places that centre
+    a few pixels off, the centre's error turns the yaw the correlation reads: such a yaw is within 3σ."""
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    yaws = 0
+    for seed in range(8):
+        image, attitude = render(x, y, z, roll_deg=roll_deg, pitch_deg=pitch_deg, yaw_deg=yaw_deg, seed=seed, **kwargs)
+        pipeline.reset()
+        est = pipeline.process(jpeg(image, quality), (attitude[0] + navdata_error[0], attitude[1] + navdata_error[1]), 0.0).estimate
+        if est is None or est.kind == "relative":
+            continue
+        yaws += 1
+        pose = est if est.kind == "pose" else min(est.hypotheses, key=lambda p: abs(yaw_error_deg(p.yaw, yaw_deg)))
+        error, sigma = abs(yaw_error_deg(pose.yaw, yaw_deg)), math.degrees(math.sqrt(pose.covariance[3, 3]))
+        assert error < 3.0 * sigma, (seed, est.methods, error, sigma)
+    assert yaws >= 4
