@@ -261,12 +261,15 @@ class DefaultPipeline:
         per_method: dict[str, PoseEstimate | None] = {name: None for name in METHOD_NAMES}
         circle_sim: Similarity | None = None
         yaw_meas = None
+        weak_hint = None  # a noisy frame's correlation too weak to be a yaw: it only says where to look for the H's corners
         if disc is not None:
             circle_sim = self._circle_similarity(disc)
             if disc.radius_px >= prm.yaw_min_disc_radius_px and (orange.any() or white.any()):
                 evidence_o, evidence_w = _evidence(gray, roi)
-                yaw_meas = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins)
-                yaw_meas = self._resolve_half_turn(yaw_meas, timestamp)
+                correlated = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins)
+                yaw_meas = self._resolve_half_turn(correlated, timestamp)
+                if yaw_meas is None and normalised.noisy and correlated is not None:
+                    weak_hint = correlated
             if yaw_meas is None and disc.radius_px >= 3 * prm.yaw_min_disc_radius_px:
                 # Big enough to show its ring and H: without them a green circle is not our pad.
                 inner = cv2.erode(region[roi], np.ones((5, 5), np.uint8))
@@ -277,8 +280,8 @@ class DefaultPipeline:
         # Point features: hypotheses from the disc + correlation, the H polygon, and tracking, tried in
         # that order; each is scored by how many model corners it predicts where the image has one.
         disc_hyp = None
-        if circle_sim is not None and yaw_meas is not None:
-            disc_hyp = Similarity(circle_sim.scale, yaw_meas.yaw, circle_sim.tx, circle_sim.ty, circle_sim.covariance, 0.0)
+        if circle_sim is not None and (yaw_meas or weak_hint) is not None:
+            disc_hyp = Similarity(circle_sim.scale, (yaw_meas or weak_hint).yaw, circle_sim.tx, circle_sim.ty, circle_sim.covariance, 0.0)
 
         def hypotheses():
             if disc_hyp is not None:
@@ -299,7 +302,7 @@ class DefaultPipeline:
         disc_vetoed = False
         for hyp, source in hypotheses():
             matched = self._refine_points(gray, hyp, roll, pitch)
-            if matched is None or (len(matched[0]) < 3 and hyp is not disc_hyp):
+            if matched is None or (len(matched[0]) < 3 and (hyp is not disc_hyp or weak_hint is not None)):
                 continue
             if source == "tracking" and not _consistent(matched, sigma_limit=1.0 / self.focal):
                 continue  # last frame's pose no longer explains this frame's corners

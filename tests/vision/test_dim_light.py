@@ -205,3 +205,29 @@ def test_a_darker_dusk_pad_is_found_within_its_sigma(render, settings, camera, z
             assert abs(est.z - z) < 3.0 * math.sqrt(est.covariance[2, 2]), (seed, est.z, est.covariance[2, 2])
         found.append(seed)
     assert len(found) >= 3, f"found in {len(found)} of 4 frames"
+
+
+def test_a_weak_correlation_in_a_noisy_frame_still_leads_to_the_h(render, settings, camera):
+    """3 m up at dusk (gain 12) the pattern's correlation peaks at 0.16, too weak to be a yaw, and the H's inner corners,
+    5 px apart, are too ragged to be matched alone: the frame was lost (calibration seed 3, dusk_dark). The weak
+    correlation still says where to look for the corners; three or more found there, agreeing with the rim, give a
+    fix (in 24 noise draws: 15 found, 12 before), each within 3σ."""
+    lighting = Lighting(sun_elevation_rad=0.9836, sun_azimuth_rad=-0.1334, exposure=0.2216, gamma=1.577)
+    x, y, z, yaw = 1.5003, -0.7246, 2.9668, -135.66
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    found = 0
+    for seed in range(24):
+        image, attitude = render(x, y, z, roll_deg=-11.197, pitch_deg=8.654, yaw_deg=yaw, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=3.37))
+        pipeline.reset()
+        est = pipeline.process(jpeg(image, 67), (attitude[0] - 0.0015, attitude[1] - 0.003), 0.0).estimate
+        if est is None:
+            continue
+        found += 1
+        if est.kind == "relative":
+            assert abs(-est.relative_position_body[2] - z) < 3.0 * math.sqrt(est.relative_covariance[2][2]), seed
+            continue
+        poses = (est,) if est.kind == "pose" else est.hypotheses
+        pose = min(poses, key=lambda p: abs(math.remainder(p.yaw - math.radians(yaw), 2 * math.pi)))
+        assert abs(pose.z - z) < 3.0 * math.sqrt(pose.covariance[2, 2]), (seed, pose.z)
+        assert abs(math.degrees(math.remainder(pose.yaw - math.radians(yaw), 2 * math.pi))) < 3.0 * math.degrees(math.sqrt(pose.covariance[3, 3])), seed
+    assert found >= 14
