@@ -572,6 +572,7 @@ class DefaultPipeline:
         noisy = noisy_window is not None
         # Amplified noise scatters a dim frame's rim points wider: the fit's limits open with it.
         outlier_px, max_rms_px = (prm.dim_noisy_edge_outlier_px, prm.dim_noisy_max_rim_rms_px) if noisy else (prm.edge_outlier_px, _MAX_RIM_RMS_PX)
+        refit_contrast = prm.dim_noisy_luma_refit_min_contrast_dn if noisy else prm.luma_refit_min_contrast_dn
         contour = disc_contour(green, prm.min_disc_area_px)
         if contour is None:
             return None
@@ -611,7 +612,7 @@ class DefaultPipeline:
         # The H.264 stream carries colour at half resolution, so the rim's size is read again from the
         # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
         # the colour edge, which the deck's brightness texture cannot pull sideways.
-        refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, edge_w, params, roll, pitch)
+        refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, edge_w, params, roll, pitch, refit_contrast)
         edge_bias_px = prm.colour_edge_bias_px
         if refit is not None:
             params, edge_px, edge_w = refit
@@ -719,17 +720,18 @@ class DefaultPipeline:
         normals = from_level_plane(points_w + outward * (1.0 / self.focal), self.camera, roll, pitch) - points_px
         return normals / np.maximum(np.hypot(normals[:, 0], normals[:, 1]), 1e-12)[:, None]
 
-    def _luma_refit(self, gray, box, edge_px, edge_w, params, roll, pitch):
+    def _luma_refit(self, gray, box, edge_px, edge_w, params, roll, pitch, min_contrast):
         """Re-measure the rim on the full-resolution brightness step and refit the circle.
 
         Compressed video (H.264, 4:2:0) carries colour at half resolution and shifts it by up to half a
         pixel against brightness, which biases a colour edge; the pad's green is darker than the deck,
-        so the brightness step is the sharper, unbiased rim. The colour edge only seeds it.
+        so the brightness step is the sharper, unbiased rim. The colour edge only seeds it. A point's step
+        must reach ``min_contrast`` (DN).
         """
         x0, y0, x1, y1 = box
         luma = -gray[y0:y1, x0:x1].astype(np.float32)
         normals = self._outward_normals(edge_w, params[1:], edge_px, roll, pitch)  # the colour edge's points, already mapped
-        refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=15.0, passes=2)
+        refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=min_contrast, passes=2)
         if len(refined.points) < max(12, 0.6 * len(edge_px)):
             return None
         px = refined.points + (x0, y0)

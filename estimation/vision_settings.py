@@ -76,6 +76,8 @@ class DefaultVisionSettings(BaseModel):
     scale_sigma_rel: float = Field(ge=0, lt=1, description="relative error of the pad's apparent size that every fix shares, however many pixels it rests on")
     edge_bias_px: float = Field(ge=0, description="px; the localisation error all of a frame's edges and corners share (blur, compression), which many points do not average out")
     colour_edge_bias_px: float = Field(ge=0, description="px; the same for a rim found on the colour edge alone (the brightness refit failed or disagreed)")
+    luma_refit_min_contrast_dn: float = Field(gt=0, le=255, description="8-bit DN; a rim point's brightness step must be at least this for the brightness refit to use it")
+    dim_noisy_luma_refit_min_contrast_dn: float = Field(gt=0, le=255, description="8-bit DN; the same in a noisy (brightened) frame")
     yaw_sigma_floor_deg: float = Field(ge=0, le=10, description="no measured yaw is known better than this (adds in quadrature)")
     yaw_min_disc_radius_px: float = Field(gt=0, description="below this the arrow is not resolvable")
     yaw_bins: int = Field(ge=36, description="angular resolution of the yaw correlation")
