@@ -231,3 +231,21 @@ def test_a_weak_correlation_in_a_noisy_frame_still_leads_to_the_h(render, settin
         assert abs(pose.z - z) < 3.0 * math.sqrt(pose.covariance[2, 2]), (seed, pose.z)
         assert abs(math.degrees(math.remainder(pose.yaw - math.radians(yaw), 2 * math.pi))) < 3.0 * math.degrees(math.sqrt(pose.covariance[3, 3])), seed
     assert found >= 14
+
+
+def test_a_dim_rim_is_sized_on_its_brightness_step(render, settings, camera):
+    """At dusk, exposure 0.4 and no gain (the H is bright enough), the green's brightness step against the deck is
+    under 15 DN: with that threshold the rim was sized on the colour edge, carried at half resolution, and a 2.9 m
+    fix was 2.5 % high (calibration seed 3, dusk_dim). With `luma_refit_min_contrast_dn` the brightness step sizes it."""
+    lighting = Lighting(sun_elevation_rad=1.3552, sun_azimuth_rad=-2.58, exposure=0.3999)
+    x, y, z = 0.8348, -0.0299, 2.942
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    errors = []
+    for seed in range(8):
+        image, attitude = render(x, y, z, roll_deg=-2.456, pitch_deg=3.615, yaw_deg=-104.607, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=2.25))
+        pipeline.reset()
+        est = pipeline.process(jpeg(image, 61), (attitude[0] - 0.0014, attitude[1] - 0.0042), 0.0).estimate
+        assert est is not None and "ellipse" in est.methods, seed
+        height = -est.relative_position_body[2] if est.kind == "relative" else (est if est.kind == "pose" else est.hypotheses[0]).z
+        errors.append(abs(height - z) / z)
+    assert float(np.median(errors)) < 0.01, errors
