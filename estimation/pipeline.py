@@ -280,8 +280,9 @@ class DefaultPipeline:
         # Point features: hypotheses from the disc + correlation, the H polygon, and tracking, tried in
         # that order; each is scored by how many model corners it predicts where the image has one.
         disc_hyp = None
-        if circle_sim is not None and (yaw_meas or weak_hint) is not None:
-            disc_hyp = Similarity(circle_sim.scale, (yaw_meas or weak_hint).yaw, circle_sim.tx, circle_sim.ty, circle_sim.covariance, 0.0)
+        yaw_seed = yaw_meas or weak_hint
+        if circle_sim is not None and yaw_seed is not None:
+            disc_hyp = Similarity(circle_sim.scale, yaw_seed.yaw, circle_sim.tx, circle_sim.ty, circle_sim.covariance, 0.0)
 
         def hypotheses():
             if disc_hyp is not None:
