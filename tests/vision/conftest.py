@@ -49,6 +49,13 @@ def yaw_error_deg(estimate_rad: float, truth_deg: float) -> float:
     return math.degrees(math.remainder(estimate_rad - math.radians(truth_deg), 2 * math.pi))
 
 
+def nearest_pose(estimate, yaw_deg: float):  # noqa: ANN001, ANN201
+    """A full pose itself, or of an ambiguous fix's two hypotheses the one whose yaw is nearer ``yaw_deg``."""
+    if estimate.kind == "pose":
+        return estimate
+    return min(estimate.hypotheses, key=lambda h: abs(yaw_error_deg(h.yaw, yaw_deg)))
+
+
 def jpeg(image: np.ndarray, quality: int) -> np.ndarray:
     """The frame after a JPEG round trip at ``quality``: the blocks and bled colour a compressed stream carries."""
     return cv2.imdecode(cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])[1], cv2.IMREAD_COLOR)

@@ -14,7 +14,7 @@ from estimation.frames import body_to_pad
 from estimation.hsv import segment, to_hsv
 from estimation.pipeline import build_pipeline
 from estimation.pose import project_pad_points
-from tests.vision.conftest import jpeg, yaw_error_deg
+from tests.vision.conftest import jpeg, nearest_pose, yaw_error_deg
 
 
 def check(result, x, y, z, yaw_deg, tol_m, tol_yaw_deg=0.5):
@@ -395,8 +395,7 @@ def test_a_yaw_from_one_corner_and_the_rim_carries_the_rims_error_or_is_not_repo
             assert np.all(np.abs(err) < 3.0 * np.sqrt(np.diag(est.relative_covariance))), (seed, err)
             continue
         assert not single or "arrow" in est.methods, (seed, est.methods)
-        poses = (est,) if est.kind == "pose" else est.hypotheses
-        pose = min(poses, key=lambda p: abs(yaw_error_deg(p.yaw, yaw)))
+        pose = nearest_pose(est, yaw)
         assert abs(yaw_error_deg(pose.yaw, yaw)) < 3 * math.degrees(math.sqrt(pose.covariance[3, 3])), (seed, yaw_error_deg(pose.yaw, yaw), math.degrees(math.sqrt(pose.covariance[3, 3])))
     assert one_corner >= 4
 
@@ -450,7 +449,7 @@ def test_the_h_alone_is_not_trusted_where_its_legs_are_narrower_than_the_corner_
         assert "ellipse" in est.methods, (seed, est.methods)
         if est.kind == "relative":
             continue
-        pose = est if est.kind == "pose" else min(est.hypotheses, key=lambda p: abs(yaw_error_deg(p.yaw, yaw_deg)))
+        pose = nearest_pose(est, yaw_deg)
         assert abs(pose.z - z) < 3.0 * math.sqrt(pose.covariance[2, 2]), (seed, pose.z, math.sqrt(pose.covariance[2, 2]))
 
 
@@ -497,7 +496,7 @@ def test_a_yaw_from_the_arrow_about_a_partial_rims_centre_carries_the_centres_er
         if est is None or est.kind == "relative":
             continue
         yaws += 1
-        pose = est if est.kind == "pose" else min(est.hypotheses, key=lambda p: abs(yaw_error_deg(p.yaw, yaw_deg)))
+        pose = nearest_pose(est, yaw_deg)
         error, sigma = abs(yaw_error_deg(pose.yaw, yaw_deg)), math.degrees(math.sqrt(pose.covariance[3, 3]))
         assert error < 3.0 * sigma, (seed, est.methods, error, sigma)
     assert yaws >= 4

@@ -16,7 +16,7 @@ from estimation.illumination import bright_level, normalise_brightness
 from estimation.pipeline import build_pipeline
 from estimation.pose import Similarity
 from estimation.yaw import YawMeasurement
-from tests.vision.conftest import jpeg
+from tests.vision.conftest import jpeg, nearest_pose, yaw_error_deg
 
 
 def _dim(settings):
@@ -226,10 +226,9 @@ def test_a_weak_correlation_in_a_noisy_frame_still_leads_to_the_h(render, settin
         if est.kind == "relative":
             assert abs(-est.relative_position_body[2] - z) < 3.0 * math.sqrt(est.relative_covariance[2][2]), seed
             continue
-        poses = (est,) if est.kind == "pose" else est.hypotheses
-        pose = min(poses, key=lambda p: abs(math.remainder(p.yaw - math.radians(yaw), 2 * math.pi)))
+        pose = nearest_pose(est, yaw)
         assert abs(pose.z - z) < 3.0 * math.sqrt(pose.covariance[2, 2]), (seed, pose.z)
-        assert abs(math.degrees(math.remainder(pose.yaw - math.radians(yaw), 2 * math.pi))) < 3.0 * math.degrees(math.sqrt(pose.covariance[3, 3])), seed
+        assert abs(yaw_error_deg(pose.yaw, yaw)) < 3.0 * math.degrees(math.sqrt(pose.covariance[3, 3])), seed
     assert found >= 14
 
 
