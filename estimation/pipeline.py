@@ -266,7 +266,7 @@ class DefaultPipeline:
             circle_sim = self._circle_similarity(disc)
             if disc.radius_px >= prm.yaw_min_disc_radius_px and (orange.any() or white.any()):
                 evidence_o, evidence_w = _evidence(gray, roi)
-                correlated = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins)
+                correlated = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins, prm.yaw_mismatch_exponent)
                 yaw_meas = self._resolve_half_turn(correlated, timestamp)
                 if yaw_meas is None and normalised.noisy and correlated is not None:
                     weak_hint = correlated
@@ -357,7 +357,7 @@ class DefaultPipeline:
             # One corner turns the pattern about the rim's centre, so the rim's own error (a partial arc's, mostly)
             # turns it too: 0.4–0.8 m up such fixes were 2–3.4° off with a yaw σ of 0.5°.
             cov = fused_sim.covariance.copy()
-            cov[1, 1] += self._turn_about_rim_centre_var(circle_sim, rim_bias_px, fused_sim.scale * float(np.hypot(*best_points[0][0])))
+            cov[1, 1] += self._turn_about_rim_centre_var(circle_sim, fused_sim.scale * float(np.hypot(*best_points[0][0])), disc.complete)
             fused_sim = dataclasses.replace(fused_sim, covariance=cov)
         if fused_sim is not None and yaw_meas is not None and len(best_points[0]) < 4:
             # Few corners: let the whole-pattern yaw share the vote (modulo the H's half-turn, decided below).
@@ -365,7 +365,7 @@ class DefaultPipeline:
         if fused_sim is None and yaw_meas is not None:
             # The pattern is correlated about the rim's centre, so the centre's error turns it too (0.4–0.5 m up, partial
             # views: 2.1–2.2° off with a yaw σ of 0.5°).
-            turn_var = self._turn_about_rim_centre_var(circle_sim, rim_bias_px, circle_sim.scale * self._h_arm)
+            turn_var = self._turn_about_rim_centre_var(circle_sim, circle_sim.scale * self._h_arm, disc.complete)
             fused_sim = Similarity(circle_sim.scale, yaw_meas.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, math.sqrt(yaw_meas.sigma**2 + turn_var)), circle_sim.rms)
             used = ("ellipse", "arrow")
         yaw_observed = fused_sim is not None
@@ -400,11 +400,11 @@ class DefaultPipeline:
                 fused_sim, used, yaw_observed, half_turn = circle_sim, ("ellipse",), False, None
             used = tuple(m for m in used if m != "arrow") + ((half_turn,) if half_turn is not None else ())
         residual = disc.rms_px if disc is not None else 0.0
-        fused_sim = self._with_systematic(fused_sim, rim_bias_px if disc is not None else bias_px)
+        fused_sim = self._with_systematic(fused_sim, rim_bias_px if disc is not None else bias_px, "corners" in used)
         if circle_sim is not None:
-            circle_sim = self._with_systematic(circle_sim, rim_bias_px)
+            circle_sim = self._with_systematic(circle_sim, rim_bias_px, False)
         if corner_sim is not None:
-            corner_sim = self._with_systematic(corner_sim, bias_px)
+            corner_sim = self._with_systematic(corner_sim, bias_px, True)
         estimate = self._report(fused_sim, roll, pitch, att_sigma, yaw_observed, half_turn is not None, timestamp, used, residual)
         if estimate is None:
             return self._nothing("pose out of range", per_method)
@@ -433,10 +433,14 @@ class DefaultPipeline:
         features = self._features(disc, best_points, fused_sim, roll, pitch, half_turn is not None, per_method)
         return VisionResult(estimate, per_method, features, self.name, "fused")
 
-    def _turn_about_rim_centre_var(self, circle: Similarity, bias_px: float, arm: float) -> float:
-        """Yaw variance from turning a feature ``arm`` from the rim's centre (level-plane units) about a centre that is
-        itself uncertain: the rim fit's own centre variance (a partial arc's, mostly) and its shared edge error."""
-        centre_var = 0.5 * (circle.covariance[2, 2] + circle.covariance[3, 3]) + (bias_px / self.focal) ** 2
+    def _turn_about_rim_centre_var(self, circle: Similarity, arm: float, complete: bool) -> float:
+        """Yaw variance from turning a feature ``arm`` from the rim's centre (level-plane units) about a centre that a
+        partial arc places uncertainly (its fit's centre variance, the arc's bending edge error included). A whole rim
+        centres the pattern where it is, and a shift the whole view shares moves the feature with the centre: neither
+        turns it (4–5 m up at noon the arrow's yaws were 0.15° off, RMS, where this term had claimed 2–3°)."""
+        if complete:
+            return 0.0
+        centre_var = 0.5 * (circle.covariance[2, 2] + circle.covariance[3, 3])
         return centre_var / max(arm, 1e-9) ** 2
 
     def _corners_disagree(self, corners: Similarity, circle: Similarity, yaw_meas: YawMeasurement | None, radius_px: float, bias_px: float) -> bool:
@@ -485,21 +489,22 @@ class DefaultPipeline:
             return (sim if abs(wrap_angle(sim.yaw - tracked)) < math.pi / 2 else twin), "tracking"
         return sim, None
 
-    def _with_systematic(self, sim: Similarity, bias: float) -> Similarity:
+    def _with_systematic(self, sim: Similarity, bias: float, yaw_from_corners: bool) -> Similarity:
         """Add the error every feature of a frame shares: an edge or corner found ``bias`` px off in the same way
         everywhere (blur, compression, colour bleeding at the rim; ``edge_bias_px``, more in a brightened frame)
         does not average out over many points.
 
         A common radial shift scales the pad by ``bias / radius_px``; a common sideways one moves its centre by
-        ``bias`` pixels; turning the pattern by it costs ``bias / arm_px`` radians (the H's half size in pixels),
-        and no yaw is known better than ``yaw_sigma_floor_deg`` (close above the pad, where ``arm_px`` is large).
+        ``bias`` pixels; corners found off by it turn the pattern by ``bias / arm_px`` radians (the H's half size in
+        pixels; a yaw from the correlation alone carries its mismatch in its own σ), and no yaw is known better than
+        ``yaw_sigma_floor_deg`` (close above the pad, where ``arm_px`` is large).
         """
         radius_px = sim.scale * self.pad.disc_radius * self.focal
         cov = sim.covariance.copy()
         cov[0, 0] += (sim.scale * bias / max(radius_px, 1e-9)) ** 2 + (sim.scale * self.params.scale_sigma_rel) ** 2
-        arm_px = sim.scale * self._h_arm * self.focal  # the H's corners are what turn the pattern when there are any
         if cov[1, 1] < 1.0:  # a yaw that was measured (an unknown one already spans the circle)
-            cov[1, 1] += (bias / max(arm_px, 1e-9)) ** 2 + math.radians(self.params.yaw_sigma_floor_deg) ** 2
+            arm_px = sim.scale * self._h_arm * self.focal
+            cov[1, 1] += (bias / max(arm_px, 1e-9)) ** 2 * yaw_from_corners + math.radians(self.params.yaw_sigma_floor_deg) ** 2
         cov[2, 2] += (bias / self.focal) ** 2
         cov[3, 3] += (bias / self.focal) ** 2
         return Similarity(sim.scale, sim.yaw, sim.tx, sim.ty, cov, sim.rms)
@@ -540,7 +545,7 @@ class DefaultPipeline:
         dropped from the covariance for the same reason.
         """
         level = Similarity(sim.scale, 0.0, sim.tx, sim.ty, _with_yaw_var(sim.covariance, 0.0), sim.rms)
-        pose, cov = body_pose_with_covariance(level, roll, pitch, att_sigma, self.camera, True, 0.0)
+        pose, cov = body_pose_with_covariance(level, roll, pitch, att_sigma, self.camera, True, 0.0, self.pad.disc_radius)
         if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
             return None
         return -pose[:3], cov[:3, :3]
@@ -771,7 +776,7 @@ class DefaultPipeline:
         return Similarity(float(s), 0.0, float(tx), float(ty), cov, disc.rms_px / self.params.edge_sigma_px)
 
     def _estimate(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, timestamp: float, methods: tuple[str, ...], residual_px: float) -> PoseEstimate | None:
-        pose, cov = body_pose_with_covariance(sim, roll, pitch, att_sigma, self.camera, yaw_observed, math.pi / math.sqrt(3))
+        pose, cov = body_pose_with_covariance(sim, roll, pitch, att_sigma, self.camera, yaw_observed, math.pi / math.sqrt(3), self.pad.disc_radius)
         if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
             return None
         return PoseEstimate(timestamp, float(pose[0]), float(pose[1]), float(pose[2]), float(pose[3]) if yaw_observed else None, cov, methods, float(residual_px))

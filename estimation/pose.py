@@ -348,31 +348,45 @@ def body_pose_with_covariance(
     camera: CameraModel,
     yaw_observed: bool,
     yaw_sigma_assumed: float,
+    pad_radius: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Body pose and its 4×4 covariance, propagating the similarity's and the attitude's uncertainty.
 
-    A tilt error δ moves the pad's apparent position by about ``h·δ·(1 + |w|²)``
-    on the pad plane, which is why the attitude prior dominates at height.
+    A tilt error turns every ray, so the whole pad moves on the level plane (by ``1 + w²`` along the tilt at
+    level-plane point ``w``, by ``wx·wy`` across it), and off the image centre it also changes size: at the
+    image's edge a 0.3° tilt error alone is a 0.4 % height error. :func:`tilt_sensitivity` measures both on the
+    pad's outline (``pad_radius``, where its rim is); the camera's lever arm turns with the tilt too.
     """
     base = body_pose(sim.scale, sim.yaw, sim.tx, sim.ty, roll, pitch, camera)
     jac = pose_jacobian(sim, roll, pitch, camera)
 
-    cov_in = np.zeros((6, 6))
-    cov_in[:4, :4] = sim.covariance
+    cov_in = np.array(sim.covariance, dtype=float)
     if not yaw_observed:
         cov_in[1, :] = 0.0
         cov_in[:, 1] = 0.0
         cov_in[1, 1] = yaw_sigma_assumed**2
-    # Attitude: the rays rotate, so the apparent pad position moves on the plane (see docstring).
-    cov = jac[:, :4] @ cov_in[:4, :4] @ jac[:, :4].T
-    height = 1.0 / sim.scale
-    lean = 1.0 + sim.tx**2 + sim.ty**2
-    tilt_var = (height * lean * attitude_sigma) ** 2
-    cov[0, 0] += tilt_var
-    cov[1, 1] += tilt_var
-    # the offset lever arm also turns with the tilt
-    cov += attitude_sigma**2 * (jac[:, 4:] @ jac[:, 4:].T)
+    cov = jac[:, :4] @ cov_in @ jac[:, :4].T
+    tilt_jac = jac[:, :4] @ tilt_sensitivity(sim, roll, pitch, camera, pad_radius) + jac[:, 4:]
+    cov += attitude_sigma**2 * (tilt_jac @ tilt_jac.T)
     return base, cov
+
+
+_TILT_STEP = 1e-4  # rad: the similarity is smooth in the tilt; central differences at this step are exact to 1e-8
+_RIM_DIRECTIONS = np.column_stack((np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)))
+
+
+def tilt_sensitivity(sim: Similarity, roll: float, pitch: float, camera: CameraModel, pad_radius: float) -> np.ndarray:
+    """∂(s, yaw, tx, ty) / ∂(roll, pitch): how the level-plane similarity moves when the tilt used to level the
+    pixels is off. The pad's outline, back in pixels, is levelled again at nearby tilts and refitted."""
+    model = _RIM_DIRECTIONS * pad_radius
+    pixels = from_level_plane(sim.apply(model), camera, roll, pitch)
+    out = np.zeros((4, 2))
+    for col, (dr, dp) in enumerate(((_TILT_STEP, 0.0), (0.0, _TILT_STEP))):
+        fits = [similarity_from_points(model, to_level_plane(pixels, camera, roll + k * dr, pitch + k * dp)) for k in (1.0, -1.0)]
+        d = [f.scale for f in fits], [f.yaw for f in fits], [f.tx for f in fits], [f.ty for f in fits]
+        out[:, col] = [(v[0] - v[1]) / (2 * _TILT_STEP) for v in d]
+        out[1, col] = wrap_angle(fits[0].yaw - fits[1].yaw) / (2 * _TILT_STEP)
+    return out
 
 
 def pose_jacobian(sim: Similarity, roll: float, pitch: float, camera: CameraModel) -> np.ndarray:

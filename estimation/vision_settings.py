@@ -81,6 +81,7 @@ class DefaultVisionSettings(BaseModel):
     yaw_sigma_floor_deg: float = Field(ge=0, le=10, description="no measured yaw is known better than this (adds in quadrature)")
     yaw_min_disc_radius_px: float = Field(gt=0, description="below this the arrow is not resolvable")
     yaw_bins: int = Field(ge=36, description="angular resolution of the yaw correlation")
+    yaw_mismatch_exponent: float = Field(ge=0, le=4, description="the correlation's yaw σ is divided by its peak to this power")
     agreement_min_contrast: float = Field(
         gt=0, description="how far the ring and the H must stand out of the green where a pose puts them, in units of the green's spread"
     )

@@ -109,13 +109,14 @@ def test_empty_and_uniform_frames_report_nothing(default_pipeline):
         assert default_pipeline.process(image, (0.0, 0.0), 0.0).estimate is None
 
 
-def test_estimate_is_consistent_with_its_covariance(render, default_pipeline):
+def test_estimate_is_consistent_with_its_covariance(render, default_pipeline, settings):
     image, attitude = render(0.05, 0.03, 3.0, 1.0, 2.0, yaw_deg=60.0, seed=13)
     est = default_pipeline.process(image, attitude, 0.0).estimate
     err = np.array([est.x - 0.05, est.y - 0.03, est.z - 3.0])
     assert np.all(np.abs(err) < 5 * est.std[:3])
     # the navdata tilt's own error moves the pad's apparent place by about z·σ_tilt: x/y's std carries it
-    assert est.std[0] > 0.9 * 3.0 * math.radians(0.5) and est.std[1] > 0.9 * 3.0 * math.radians(0.5)
+    tilt_shift = 3.0 * math.radians(settings.vision.default.attitude_sigma_deg)
+    assert est.std[0] > 0.9 * tilt_shift and est.std[1] > 0.9 * tilt_shift
 
 
 def test_lighting_change_is_survived_and_learned(render, default_pipeline, settings):
@@ -500,3 +501,62 @@ def test_a_yaw_from_the_arrow_about_a_partial_rims_centre_carries_the_centres_er
         error, sigma = abs(yaw_error_deg(pose.yaw, yaw_deg)), math.degrees(math.sqrt(pose.covariance[3, 3]))
         assert error < 3.0 * sigma, (seed, est.methods, error, sigma)
     assert yaws >= 4
+
+
+@pytest.mark.parametrize(
+    ("x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg", "navdata_error", "sun", "noise", "quality"),
+    [
+        # Daylight, 4.2–4.6 m up, the whole pad in view (calibration seed 2): the arrow's yaws were 0.02–0.23° off
+        # where their σ claimed 3.1–3.4°.
+        (0.2708, -1.4849, 4.1676, 1.787, 2.815, 2.359, (-0.0004, -0.0028), (0.7275, -1.2808), 2.57, 62),
+        (0.9363, 1.7325, 4.3767, -3.176, -8.593, 160.684, (0.0056, -0.0005), (1.0060, -2.2260), 1.19, 90),
+        (-0.4845, 0.5045, 4.5967, 2.561, 11.16, 164.655, (0.0032, -0.004), (1.3048, -1.7158), 1.78, 74),
+    ],
+)
+def test_a_yaw_from_the_arrow_about_a_whole_rim_is_as_sure_as_it_is_right(render, settings, camera, x, y, z, roll_deg, pitch_deg, yaw_deg, navdata_error, sun, noise, quality):
+    """A whole rim centres the pattern where it is, so the correlation's yaw carries its own σ (and the floor), not a
+    centre error: within 3σ, and σ under 1.2° (not the 3° that would make the filter ignore a good yaw)."""
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    sigmas = []
+    for seed in range(8):
+        lighting = Lighting(sun_elevation_rad=sun[0], sun_azimuth_rad=sun[1])
+        image, attitude = render(x, y, z, roll_deg=roll_deg, pitch_deg=pitch_deg, yaw_deg=yaw_deg, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=noise))
+        pipeline.reset()
+        est = pipeline.process(jpeg(image, quality), (attitude[0] + navdata_error[0], attitude[1] + navdata_error[1]), 0.0).estimate
+        assert est is not None and est.kind != "relative", seed
+        pose = nearest_pose(est, yaw_deg)
+        error, sigma = abs(yaw_error_deg(pose.yaw, yaw_deg)), math.degrees(math.sqrt(pose.covariance[3, 3]))
+        assert error < 3.0 * sigma, (seed, est.methods, error, sigma)
+        sigmas.append(sigma)
+    assert float(np.median(sigmas)) < 1.2, sigmas
+
+
+@pytest.mark.parametrize(
+    ("x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg", "navdata_error", "kwargs", "quality"),
+    [
+        # A tan rope across the pad and a foot, 3.6 m up (calibration seed 2): peak 0.52, 4.5° off, the match's σ 1.2°.
+        (0.9776, 1.0202, 3.5871, 4.819, 1.372, -66.875, (-0.0055, -0.0089),
+         dict(effects=CameraEffects(noise_sigma=2.71), occluders=(
+             Occluder(((2.6280, 1.4487), (2.6356, 1.4357), (-2.5480, -1.5860), (-2.5555, -1.5731)), (40, 120, 170)),
+             Occluder(((-0.4284, 0.0804), (-0.3704, 0.0867), (-0.2740, 0.2845), (-0.2758, 0.3404), (-0.3303, 0.3655), (-0.3739, 0.3305), (-0.4613, 0.1285)), (25, 25, 30)))), 91),
+        # Dusk, dark, 3.2 m up (seed 3): peak 0.46, 5.6° off, σ 0.9°.
+        (0.0459, -2.0733, 3.2245, 0.491, 6.229, -143.36, (0.0057, 0.0011),
+         dict(lighting=Lighting(sun_elevation_rad=0.8955, sun_azimuth_rad=2.4275, exposure=0.2258, gamma=1.6605), effects=CameraEffects(noise_sigma=3.51)), 85),
+    ],
+)
+def test_a_weak_match_of_the_pattern_carries_its_mismatch_in_the_yaws_sigma(render, settings, camera, x, y, z, roll_deg, pitch_deg, yaw_deg, navdata_error, kwargs, quality):
+    """A correlation that matched only half the pattern (a rope, a foot, dusk noise) is pulled by what does not match,
+    which its noise does not show: its σ grows as its peak falls, and its yaws are within 3σ."""
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    yaws = 0
+    for seed in range(8):
+        image, attitude = render(x, y, z, roll_deg=roll_deg, pitch_deg=pitch_deg, yaw_deg=yaw_deg, seed=seed, **kwargs)
+        pipeline.reset()
+        est = pipeline.process(jpeg(image, quality), (attitude[0] + navdata_error[0], attitude[1] + navdata_error[1]), 0.0).estimate
+        if est is None or est.kind == "relative":
+            continue
+        yaws += 1
+        pose = nearest_pose(est, yaw_deg)
+        error, sigma = abs(yaw_error_deg(pose.yaw, yaw_deg)), math.degrees(math.sqrt(pose.covariance[3, 3]))
+        assert error < 3.0 * sigma, (seed, est.methods, error, sigma)
+    assert yaws >= 3

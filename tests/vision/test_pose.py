@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,6 +13,7 @@ from estimation.pose import (
     PoseSolveError,
     Similarity,
     body_pose,
+    body_pose_with_covariance,
     fit_circle,
     from_level_plane,
     pose_jacobian,
@@ -66,3 +68,24 @@ def test_degenerate_features_are_refused():
         solve_similarity(np.zeros((1, 2)), np.zeros((1, 2)), 1.0, np.zeros((0, 2)), 0.39, 1.0)
     with pytest.raises(PoseSolveError):
         fit_circle(np.zeros((2, 2)), 0.39)
+
+
+@pytest.mark.parametrize("position", [(0.0, 0.0, 2.5), (1.1, -0.6, 2.5), (-0.5, 1.6, 4.0)], ids=["below", "off-centre", "image-edge"])
+def test_the_tilt_priors_effect_matches_levelling_with_wrong_tilts(camera, settings, position):
+    """Level the same pixels with tilts drawn about the navdata's: the spread of the poses is what the covariance
+    says, height included (off the image's centre a tilt error also sizes the pad wrongly)."""
+    roll, pitch, yaw, sigma = 0.06, -0.04, 0.7, math.radians(0.35)
+    angles = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    rim = settings.pad.disc_radius * np.column_stack((np.cos(angles), np.sin(angles)))
+    model = np.vstack((rim, settings.pad.h_inner_corners, settings.pad.h_outer_corners))
+    pixels = project_pad_points(model, camera, np.array(position), body_to_pad(roll, pitch, yaw))
+    rng = np.random.default_rng(3)
+    poses = []
+    for d_roll, d_pitch in rng.normal(0.0, sigma, (2000, 2)):
+        w = to_level_plane(pixels, camera, roll + d_roll, pitch + d_pitch)
+        sim = solve_similarity(model, w, 1e-4, np.zeros((0, 2)), settings.pad.disc_radius, 1e-4)
+        poses.append(body_pose(sim.scale, sim.yaw, sim.tx, sim.ty, roll + d_roll, pitch + d_pitch, camera))
+    spread = np.std(np.array(poses), axis=0)
+    exact = solve_similarity(model, to_level_plane(pixels, camera, roll, pitch), 1e-4, np.zeros((0, 2)), settings.pad.disc_radius, 1e-4)
+    _, cov = body_pose_with_covariance(dataclasses.replace(exact, covariance=np.zeros((4, 4))), roll, pitch, sigma, camera, True, 0.0, settings.pad.disc_radius)
+    assert np.sqrt(np.diag(cov)) == pytest.approx(spread, rel=0.08)
