@@ -475,6 +475,22 @@ def test_a_rim_on_the_colour_edge_alone_carries_the_colour_edges_larger_shared_e
     assert sim["as bright"].covariance[0, 0] > sim["darker"].covariance[0, 0]
 
 
+def _yaws_of_noise_draws(render, pipeline, pose_deg, navdata_error, quality, **kwargs) -> list[tuple[float, float, tuple[str, ...]]]:  # noqa: ANN001
+    """(yaw error °, yaw σ °, methods) of each of 8 noise draws' fixes that report a yaw (the nearer half-turn of an
+    ambiguous one), one scene seen through JPEG with the navdata tilt off by ``navdata_error``."""
+    x, y, z, roll_deg, pitch_deg, yaw_deg = pose_deg
+    yaws = []
+    for seed in range(8):
+        image, attitude = render(x, y, z, roll_deg=roll_deg, pitch_deg=pitch_deg, yaw_deg=yaw_deg, seed=seed, **kwargs)
+        pipeline.reset()
+        est = pipeline.process(jpeg(image, quality), (attitude[0] + navdata_error[0], attitude[1] + navdata_error[1]), 0.0).estimate
+        if est is None or est.kind == "relative":
+            continue
+        pose = nearest_pose(est, yaw_deg)
+        yaws.append((abs(yaw_error_deg(pose.yaw, yaw_deg)), math.degrees(math.sqrt(pose.covariance[3, 3])), est.methods))
+    return yaws
+
+
 @pytest.mark.parametrize(
     ("x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg", "navdata_error", "kwargs", "quality"),
     [
@@ -489,18 +505,9 @@ def test_a_yaw_from_the_arrow_about_a_partial_rims_centre_carries_the_centres_er
     """The pattern is correlated about the rim's centre, so close above the pad, where a partial arc places that centre
     a few pixels off, the centre's error turns the yaw the correlation reads: such a yaw is within 3σ."""
     pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
-    yaws = 0
-    for seed in range(8):
-        image, attitude = render(x, y, z, roll_deg=roll_deg, pitch_deg=pitch_deg, yaw_deg=yaw_deg, seed=seed, **kwargs)
-        pipeline.reset()
-        est = pipeline.process(jpeg(image, quality), (attitude[0] + navdata_error[0], attitude[1] + navdata_error[1]), 0.0).estimate
-        if est is None or est.kind == "relative":
-            continue
-        yaws += 1
-        pose = nearest_pose(est, yaw_deg)
-        error, sigma = abs(yaw_error_deg(pose.yaw, yaw_deg)), math.degrees(math.sqrt(pose.covariance[3, 3]))
-        assert error < 3.0 * sigma, (seed, est.methods, error, sigma)
-    assert yaws >= 4
+    yaws = _yaws_of_noise_draws(render, pipeline, (x, y, z, roll_deg, pitch_deg, yaw_deg), navdata_error, quality, **kwargs)
+    assert all(error < 3.0 * sigma for error, sigma, _ in yaws), yaws
+    assert len(yaws) >= 4
 
 
 @pytest.mark.parametrize(
@@ -517,18 +524,11 @@ def test_a_yaw_from_the_arrow_about_a_whole_rim_is_as_sure_as_it_is_right(render
     """A whole rim centres the pattern where it is, so the correlation's yaw carries its own σ (and the floor), not a
     centre error: within 3σ, and σ under 1.2° (not the 3° that would make the filter ignore a good yaw)."""
     pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
-    sigmas = []
-    for seed in range(8):
-        lighting = Lighting(sun_elevation_rad=sun[0], sun_azimuth_rad=sun[1])
-        image, attitude = render(x, y, z, roll_deg=roll_deg, pitch_deg=pitch_deg, yaw_deg=yaw_deg, seed=seed, lighting=lighting, effects=CameraEffects(noise_sigma=noise))
-        pipeline.reset()
-        est = pipeline.process(jpeg(image, quality), (attitude[0] + navdata_error[0], attitude[1] + navdata_error[1]), 0.0).estimate
-        assert est is not None and est.kind != "relative", seed
-        pose = nearest_pose(est, yaw_deg)
-        error, sigma = abs(yaw_error_deg(pose.yaw, yaw_deg)), math.degrees(math.sqrt(pose.covariance[3, 3]))
-        assert error < 3.0 * sigma, (seed, est.methods, error, sigma)
-        sigmas.append(sigma)
-    assert float(np.median(sigmas)) < 1.2, sigmas
+    lighting = Lighting(sun_elevation_rad=sun[0], sun_azimuth_rad=sun[1])
+    yaws = _yaws_of_noise_draws(render, pipeline, (x, y, z, roll_deg, pitch_deg, yaw_deg), navdata_error, quality, lighting=lighting, effects=CameraEffects(noise_sigma=noise))
+    assert len(yaws) == 8
+    assert all(error < 3.0 * sigma for error, sigma, _ in yaws), yaws
+    assert float(np.median([sigma for _, sigma, _ in yaws])) < 1.2, yaws
 
 
 @pytest.mark.parametrize(
@@ -548,15 +548,6 @@ def test_a_weak_match_of_the_pattern_carries_its_mismatch_in_the_yaws_sigma(rend
     """A correlation that matched only half the pattern (a rope, a foot, dusk noise) is pulled by what does not match,
     which its noise does not show: its σ grows as its peak falls, and its yaws are within 3σ."""
     pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
-    yaws = 0
-    for seed in range(8):
-        image, attitude = render(x, y, z, roll_deg=roll_deg, pitch_deg=pitch_deg, yaw_deg=yaw_deg, seed=seed, **kwargs)
-        pipeline.reset()
-        est = pipeline.process(jpeg(image, quality), (attitude[0] + navdata_error[0], attitude[1] + navdata_error[1]), 0.0).estimate
-        if est is None or est.kind == "relative":
-            continue
-        yaws += 1
-        pose = nearest_pose(est, yaw_deg)
-        error, sigma = abs(yaw_error_deg(pose.yaw, yaw_deg)), math.degrees(math.sqrt(pose.covariance[3, 3]))
-        assert error < 3.0 * sigma, (seed, est.methods, error, sigma)
-    assert yaws >= 3
+    yaws = _yaws_of_noise_draws(render, pipeline, (x, y, z, roll_deg, pitch_deg, yaw_deg), navdata_error, quality, **kwargs)
+    assert all(error < 3.0 * sigma for error, sigma, _ in yaws), yaws
+    assert len(yaws) >= 3
