@@ -371,21 +371,29 @@ def body_pose_with_covariance(
     return base, cov
 
 
-_TILT_STEP = 1e-4  # rad: the similarity is smooth in the tilt; central differences at this step are exact to 1e-8
 _RIM_DIRECTIONS = np.column_stack((np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)))
 
 
 def tilt_sensitivity(sim: Similarity, roll: float, pitch: float, camera: CameraModel, pad_radius: float) -> np.ndarray:
     """∂(s, yaw, tx, ty) / ∂(roll, pitch): how the level-plane similarity moves when the tilt used to level the
-    pixels is off. The pad's outline, back in pixels, is levelled again at nearby tilts and refitted."""
-    model = _RIM_DIRECTIONS * pad_radius
-    pixels = from_level_plane(sim.apply(model), camera, roll, pitch)
+    pixels is off, refitted on the pad's outline (radius ``pad_radius``).
+
+    Levelling with ``R_YC = Ry(pitch)·Rx(roll)·R_BC`` turns a ray r = (w, -1) of frame Y by ``a × r`` per radian,
+    ``a = Ry(pitch)·x̂`` for roll and ``ŷ`` for pitch, so w moves by ``d_xy + w·d_z`` (d = a × r); the closed-form
+    similarity is linear in the points it is fitted to.
+    """
+    px, py = _RIM_DIRECTIONS[:, 0] * pad_radius, _RIM_DIRECTIONS[:, 1] * pad_radius
+    alpha, beta = sim.scale * math.cos(sim.yaw), sim.scale * math.sin(sim.yaw)
+    wx, wy = alpha * px + beta * py + sim.tx, -beta * px + alpha * py + sim.ty
+    denom = 8 * pad_radius**2
     out = np.zeros((4, 2))
-    for col, (dr, dp) in enumerate(((_TILT_STEP, 0.0), (0.0, _TILT_STEP))):
-        fits = [similarity_from_points(model, to_level_plane(pixels, camera, roll + k * dr, pitch + k * dp)) for k in (1.0, -1.0)]
-        d = [f.scale for f in fits], [f.yaw for f in fits], [f.tx for f in fits], [f.ty for f in fits]
-        out[:, col] = [(v[0] - v[1]) / (2 * _TILT_STEP) for v in d]
-        out[1, col] = wrap_angle(fits[0].yaw - fits[1].yaw) / (2 * _TILT_STEP)
+    for col, (ax, ay, az) in enumerate(((math.cos(pitch), 0.0, -math.sin(pitch)), (0.0, 1.0, 0.0))):
+        dz = ax * wy - ay * wx  # d = a × (wx, wy, -1)
+        dwx = -ay - az * wy + wx * dz
+        dwy = az * wx + ax + wy * dz
+        d_alpha = float(px @ dwx + py @ dwy) / denom
+        d_beta = float(py @ dwx - px @ dwy) / denom
+        out[:, col] = ((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, dwx.mean(), dwy.mean())
     return out
 
 
