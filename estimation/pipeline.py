@@ -504,7 +504,8 @@ class DefaultPipeline:
         cov[0, 0] += (sim.scale * bias / max(radius_px, 1e-9)) ** 2 + (sim.scale * self.params.scale_sigma_rel) ** 2
         if cov[1, 1] < 1.0:  # a yaw that was measured (an unknown one already spans the circle)
             arm_px = sim.scale * self._h_arm * self.focal
-            cov[1, 1] += (bias / max(arm_px, 1e-9)) ** 2 * yaw_from_corners + math.radians(self.params.yaw_sigma_floor_deg) ** 2
+            corner_turn = (bias / max(arm_px, 1e-9)) ** 2 if yaw_from_corners else 0.0
+            cov[1, 1] += corner_turn + math.radians(self.params.yaw_sigma_floor_deg) ** 2
         cov[2, 2] += (bias / self.focal) ** 2
         cov[3, 3] += (bias / self.focal) ** 2
         return Similarity(sim.scale, sim.yaw, sim.tx, sim.ty, cov, sim.rms)

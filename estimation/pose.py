@@ -366,7 +366,7 @@ def body_pose_with_covariance(
         cov_in[:, 1] = 0.0
         cov_in[1, 1] = yaw_sigma_assumed**2
     cov = jac[:, :4] @ cov_in @ jac[:, :4].T
-    tilt_jac = jac[:, :4] @ tilt_sensitivity(sim, roll, pitch, camera, pad_radius) + jac[:, 4:]
+    tilt_jac = jac[:, :4] @ tilt_sensitivity(sim, pitch, pad_radius) + jac[:, 4:]
     cov += attitude_sigma**2 * (tilt_jac @ tilt_jac.T)
     return base, cov
 
@@ -374,13 +374,14 @@ def body_pose_with_covariance(
 _RIM_DIRECTIONS = np.column_stack((np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)))
 
 
-def tilt_sensitivity(sim: Similarity, roll: float, pitch: float, camera: CameraModel, pad_radius: float) -> np.ndarray:
+def tilt_sensitivity(sim: Similarity, pitch: float, pad_radius: float) -> np.ndarray:
     """∂(s, yaw, tx, ty) / ∂(roll, pitch): how the level-plane similarity moves when the tilt used to level the
     pixels is off, refitted on the pad's outline (radius ``pad_radius``).
 
     Levelling with ``R_YC = Ry(pitch)·Rx(roll)·R_BC`` turns a ray r = (w, -1) of frame Y by ``a × r`` per radian,
     ``a = Ry(pitch)·x̂`` for roll and ``ŷ`` for pitch, so w moves by ``d_xy + w·d_z`` (d = a × r); the closed-form
-    similarity is linear in the points it is fitted to.
+    similarity is linear in the points it is fitted to. Neither the roll nor the camera enters: the rays are already
+    in Y.
     """
     px, py = _RIM_DIRECTIONS[:, 0] * pad_radius, _RIM_DIRECTIONS[:, 1] * pad_radius
     alpha, beta = sim.scale * math.cos(sim.yaw), sim.scale * math.sin(sim.yaw)
