@@ -408,7 +408,9 @@ class DefaultPipeline:
         estimate = self._report(fused_sim, roll, pitch, att_sigma, yaw_observed, half_turn is not None, timestamp, used, residual)
         if estimate is None:
             return self._nothing("pose out of range", per_method)
-        sigma_z = math.sqrt(max(float(estimate.covariance[2, 2]), 0.0))
+        # The image's own height σ (the pad's size, h = 1/s): the tilt prior's share is not the image's to answer for,
+        # and without navdata (30°) it alone would refuse every view off the image's centre.
+        sigma_z = math.sqrt(max(float(fused_sim.covariance[0, 0]), 0.0)) / fused_sim.scale**2
         if sigma_z > prm.max_height_sigma_rel * estimate.z:
             # A short arc fits circles of many sizes: such a fix knows little, and the narrow direction of its
             # covariance (4 mm across a σ of 1.4 m, 0.4 m off at 0.68 m under glare) would mislead the filter.
