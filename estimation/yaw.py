@@ -179,7 +179,7 @@ def correlate_yaw(
     camera: CameraModel,
     pad: PadGeometry,
     bins: int,
-    mismatch_exponent: float = 0.0,
+    mismatch_exponent: float,
     min_in_view: float = 0.3,
 ) -> YawMeasurement | None:
     """Yaw of the pad about its known centre by polar correlation of the orange and white evidence images.
