@@ -199,11 +199,14 @@ def interior_edge_points(contour: np.ndarray, shape: tuple[int, int], margin_px:
 
 @dataclass(frozen=True)
 class EdgeProfile:
-    """Sub-pixel edge points, their contrast (inside minus outside level) and which inputs they came from."""
+    """Sub-pixel edge points, their contrast (inside minus outside level), which inputs they came from, and the
+    width of each step's ramp (px between its 75 % and 25 % levels: a sharp edge's is about a pixel, a blurred
+    one's grows with the blur across it)."""
 
     points: np.ndarray
     contrast: np.ndarray
     kept: np.ndarray | None = None
+    ramp_px: np.ndarray | None = None
 
 
 def refine_edge_points(
@@ -228,11 +231,11 @@ def refine_edge_points(
     moves the half-way level and so the crossing.
     """
     if len(points) == 0:
-        return EdgeProfile(np.zeros((0, 2)), np.zeros(0), np.zeros(0, int) if kept else None)
+        return EdgeProfile(np.zeros((0, 2)), np.zeros(0), np.zeros(0, int) if kept else None, np.zeros(0))
     if passes > 1:
         first = refine_edge_points(scalar, points, normals, half_length_px, step_px, min_contrast, True, passes - 1)
         again = refine_edge_points(scalar, first.points, normals[first.kept], half_length_px, step_px, min_contrast, True)
-        return EdgeProfile(again.points, again.contrast, first.kept[again.kept] if kept else None)
+        return EdgeProfile(again.points, again.contrast, first.kept[again.kept] if kept else None, again.ramp_px)
     offsets = np.arange(-half_length_px, half_length_px + 1e-9, step_px)
     xs = (points[:, 0:1] + normals[:, 0:1] * offsets[None, :]).astype(np.float32)
     ys = (points[:, 1:2] + normals[:, 1:2] * offsets[None, :]).astype(np.float32)
@@ -240,21 +243,25 @@ def refine_edge_points(
     inside = 0.5 * (prof[:, 0] + prof[:, 1])  # the mean of two samples, without np.mean's overhead
     outside = 0.5 * (prof[:, -2] + prof[:, -1])
     contrast = inside - outside
-    mid = 0.5 * (inside + outside)
-    above = prof > mid[:, None]
-    # first index where the profile drops from above to below the mid level
+    offset, n_changes = _first_drop_below(prof, 0.5 * (inside + outside), offsets, step_px)
+    good = (n_changes == 1) & (contrast > min_contrast) & np.isfinite(offset)
+    refined = points + normals * offset[:, None]
+    ramp = _first_drop_below(prof[good], (outside + 0.25 * contrast)[good], offsets, step_px)[0] - _first_drop_below(prof[good], (outside + 0.75 * contrast)[good], offsets, step_px)[0]
+    return EdgeProfile(refined[good], contrast[good], np.flatnonzero(good) if kept else None, ramp)
+
+
+def _first_drop_below(prof: np.ndarray, level: np.ndarray, offsets: np.ndarray, step_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per profile, the offset (linearly interpolated) where it first drops from above ``level`` to below it, and how
+    many times it does."""
+    above = prof > level[:, None]
     change = above[:, :-1] & ~above[:, 1:]
-    n_changes = change.sum(axis=1)
     idx = np.argmax(change, axis=1)
-    rows = np.arange(len(points))
+    rows = np.arange(len(prof))
     p0 = prof[rows, idx]
     p1 = prof[rows, np.minimum(idx + 1, len(offsets) - 1)]
     with np.errstate(divide="ignore", invalid="ignore"):
-        frac = (p0 - mid) / (p0 - p1)
-    offset = offsets[idx] + np.clip(frac, 0.0, 1.0) * step_px
-    good = (n_changes == 1) & (contrast > min_contrast) & np.isfinite(offset)
-    refined = points + normals * offset[:, None]
-    return EdgeProfile(refined[good], contrast[good], np.flatnonzero(good) if kept else None)
+        frac = (p0 - level) / (p0 - p1)
+    return offsets[idx] + np.clip(frac, 0.0, 1.0) * step_px, change.sum(axis=1)
 
 
 def ellipse_normals(ellipse: Ellipse, points: np.ndarray) -> np.ndarray:

@@ -156,6 +156,7 @@ class _Disc:
     region: np.ndarray
     complete: bool
     edge_bias_px: float  # the error its rim points share: larger where the brightness refit failed (colour edge alone)
+    ramp_px: float | None  # the rim's brightness step, median width from 75 % to 25 % (px); None on the colour edge alone
 
 
 @dataclass
@@ -261,13 +262,15 @@ class DefaultPipeline:
         per_method: dict[str, PoseEstimate | None] = {name: None for name in METHOD_NAMES}
         circle_sim: Similarity | None = None
         yaw_meas = None
+        match_peak = None  # how much of the pattern in view is like the model (the correlation's peak, 0–1)
         weak_hint = None  # a noisy frame's correlation too weak to be a yaw: it only says where to look for the H's corners
         if disc is not None:
             circle_sim = self._circle_similarity(disc)
             if disc.radius_px >= prm.yaw_min_disc_radius_px and (orange.any() or white.any()):
                 evidence_o, evidence_w = _evidence(gray, roi)
-                correlated = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins, prm.yaw_mismatch_exponent)
+                correlated = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins, prm.yaw_mismatch_exponent, prm.yaw_correlation_sigma_scale)
                 yaw_meas = self._resolve_half_turn(correlated, timestamp)
+                match_peak = correlated.peak if correlated is not None else None
                 if yaw_meas is None and normalised.noisy and correlated is not None:
                     weak_hint = correlated
             if yaw_meas is None and disc.radius_px >= 3 * prm.yaw_min_disc_radius_px:
@@ -400,11 +403,14 @@ class DefaultPipeline:
                 fused_sim, used, yaw_observed, half_turn = circle_sim, ("ellipse",), False, None
             used = tuple(m for m in used if m != "arrow") + ((half_turn,) if half_turn is not None else ())
         residual = disc.rms_px if disc is not None else 0.0
-        fused_sim = self._with_systematic(fused_sim, rim_bias_px if disc is not None else bias_px, "corners" in used)
+        turn_px = self._corner_turn_px(disc, match_peak, bias_px)
+        # A rim read on the full-resolution brightness sizes the pad better than its colour edge or the corners alone.
+        size_rel = prm.brightness_rim_scale_sigma_rel if disc is not None and disc.ramp_px is not None else prm.scale_sigma_rel
+        fused_sim = self._with_systematic(fused_sim, rim_bias_px if disc is not None else bias_px, turn_px if "corners" in used else 0.0, size_rel)
         if circle_sim is not None:
-            circle_sim = self._with_systematic(circle_sim, rim_bias_px, False)
+            circle_sim = self._with_systematic(circle_sim, rim_bias_px, 0.0, size_rel)
         if corner_sim is not None:
-            corner_sim = self._with_systematic(corner_sim, bias_px, True)
+            corner_sim = self._with_systematic(corner_sim, bias_px, turn_px, prm.scale_sigma_rel)
         estimate = self._report(fused_sim, roll, pitch, att_sigma, yaw_observed, half_turn is not None, timestamp, used, residual)
         if estimate is None:
             return self._nothing("pose out of range", per_method)
@@ -491,23 +497,37 @@ class DefaultPipeline:
             return (sim if abs(wrap_angle(sim.yaw - tracked)) < math.pi / 2 else twin), "tracking"
         return sim, None
 
-    def _with_systematic(self, sim: Similarity, bias: float, yaw_from_corners: bool) -> Similarity:
+    def _corner_turn_px(self, disc: _Disc | None, match_peak: float | None, bias_px: float) -> float:
+        """The px of error the H's corners share in turning the pattern. A shared shift or growth of the H does not
+        turn it (the H is symmetric). A blur does, along its direction, so one part grows with how much wider than
+        sharp the rim's brightness step is; what hides or shades part of the H (a rope, a shadow's edge) does too,
+        so the other grows with the share of the pattern unlike the model (one minus the correlation's peak).
+        Without both measured, the shared edge error ``bias_px`` stands in.
+        """
+        if disc is None or disc.ramp_px is None or match_peak is None:
+            return bias_px
+        prm = self.params
+        blur = prm.blur_turn_px_per_px * math.sqrt(max(0.0, disc.ramp_px**2 - prm.sharp_ramp_px**2))
+        return math.hypot(blur, prm.mismatch_turn_px * (1.0 - match_peak))
+
+    def _with_systematic(self, sim: Similarity, bias: float, turn_px: float, size_rel: float) -> Similarity:
         """Add the error every feature of a frame shares: an edge or corner found ``bias`` px off in the same way
         everywhere (blur, compression, colour bleeding at the rim; ``edge_bias_px``, more in a brightened frame)
         does not average out over many points.
 
         A common radial shift scales the pad by ``bias / radius_px``; a common sideways one moves its centre by
-        ``bias`` pixels; corners found off by it turn the pattern by ``bias / arm_px`` radians (the H's half size in
-        pixels; a yaw from the correlation alone carries its mismatch in its own σ), and no yaw is known better than
-        ``yaw_sigma_floor_deg`` (close above the pad, where ``arm_px`` is large).
+        ``bias`` pixels; corners that share ``turn_px`` of error (``_corner_turn_px``; 0 for a yaw the corners did not
+        give: one from the correlation alone carries its mismatch in its own σ) turn the pattern by
+        ``turn_px / arm_px`` radians (the H's half size in pixels), and no yaw is known better than
+        ``yaw_sigma_floor_deg`` (close above the pad, where ``arm_px`` is large). Whatever its pixels, no fix sizes
+        the pad better than ``size_rel``.
         """
         radius_px = sim.scale * self.pad.disc_radius * self.focal
         cov = sim.covariance.copy()
-        cov[0, 0] += (sim.scale * bias / max(radius_px, 1e-9)) ** 2 + (sim.scale * self.params.scale_sigma_rel) ** 2
+        cov[0, 0] += (sim.scale * bias / max(radius_px, 1e-9)) ** 2 + (sim.scale * size_rel) ** 2
         if cov[1, 1] < 1.0:  # a yaw that was measured (an unknown one already spans the circle)
             arm_px = sim.scale * self._h_arm * self.focal
-            corner_turn = (bias / max(arm_px, 1e-9)) ** 2 if yaw_from_corners else 0.0
-            cov[1, 1] += corner_turn + math.radians(self.params.yaw_sigma_floor_deg) ** 2
+            cov[1, 1] += (turn_px / max(arm_px, 1e-9)) ** 2 + math.radians(self.params.yaw_sigma_floor_deg) ** 2
         cov[2, 2] += (bias / self.focal) ** 2
         cov[3, 3] += (bias / self.focal) ** 2
         return Similarity(sim.scale, sim.yaw, sim.tx, sim.ty, cov, sim.rms)
@@ -623,8 +643,9 @@ class DefaultPipeline:
         # the colour edge, which the deck's brightness texture cannot pull sideways.
         refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, edge_w, params, roll, pitch, refit_contrast)
         edge_bias_px = prm.colour_edge_bias_px
+        ramp_px = None
         if refit is not None:
-            params, edge_px, edge_w = refit
+            params, edge_px, edge_w, ramp_px = refit
             edge_bias_px = prm.edge_bias_px
         radius_px = params[0] * self.pad.disc_radius * self.focal
         if rms_px > max_rms_px or not (0.02 < params[0] < 20.0):
@@ -639,7 +660,7 @@ class DefaultPipeline:
         tolerance = prm.green_tolerance_px / self.focal + prm.green_tolerance_rel * params[0] * self.pad.disc_radius
         if border_inside(_green_near(green, params, self.pad.disc_radius, self.camera, roll, pitch), params, self.pad.disc_radius, tolerance) < prm.min_green_inside:
             return None
-        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour), edge_bias_px)
+        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour), edge_bias_px, ramp_px)
 
     def _robust_rim(self, image_bgr: np.ndarray, green: np.ndarray, edge_px: np.ndarray, normals: np.ndarray, roll: float, pitch: float, outlier_px: float) -> tuple | None:
         """The rim's circle fitted robustly to edge points with their outward normals (image pixels):
@@ -757,7 +778,7 @@ class DefaultPipeline:
         # Both edges must describe the same disc; otherwise keep the colour edge.
         if abs(fitted[0] / params[0] - 1.0) > 0.03 or np.hypot(*(fitted[1:] - params[1:])) * self.focal > 3.0:
             return None
-        return fitted, px, lw
+        return fitted, px, lw, float(np.median(refined.ramp_px))
 
     def _circle_similarity(self, disc: _Disc) -> Similarity:
         s, tx, ty = disc.params

@@ -74,6 +74,7 @@ class DefaultVisionSettings(BaseModel):
     edge_sigma_px: float = Field(gt=0, description="noise of one sub-pixel edge point")
     corner_sigma_px: float = Field(gt=0, description="noise of one refined corner")
     scale_sigma_rel: float = Field(ge=0, lt=1, description="relative error of the pad's apparent size that every fix shares, however many pixels it rests on")
+    brightness_rim_scale_sigma_rel: float = Field(ge=0, lt=1, description="the same for a fix whose rim was read on the brightness step")
     edge_bias_px: float = Field(ge=0, description="px; the localisation error all of a frame's edges and corners share (blur, compression), which many points do not average out")
     colour_edge_bias_px: float = Field(ge=0, description="px; the same for a rim found on the colour edge alone (the brightness refit failed or disagreed)")
     luma_refit_min_contrast_dn: float = Field(gt=0, le=255, description="8-bit DN; a rim point's brightness step must be at least this for the brightness refit to use it")
@@ -82,6 +83,10 @@ class DefaultVisionSettings(BaseModel):
     yaw_min_disc_radius_px: float = Field(gt=0, description="below this the arrow is not resolvable")
     yaw_bins: int = Field(ge=36, description="angular resolution of the yaw correlation")
     yaw_mismatch_exponent: float = Field(ge=0, le=4, description="the correlation's yaw σ is divided by its peak to this power")
+    yaw_correlation_sigma_scale: float = Field(gt=0, le=10, description="the correlation's yaw σ (from its peak's sharpness and noise) is multiplied by this")
+    sharp_ramp_px: float = Field(gt=0, description="px; a sharp rim's brightness step is this wide from its 75 % to its 25 % level")
+    blur_turn_px_per_px: float = Field(ge=0, description="px of error the H's corners share in turning the pattern, per px a blur widens the rim's step beyond sharp_ramp_px")
+    mismatch_turn_px: float = Field(ge=0, description="px of error the H's corners share in turning the pattern where none of it matches the model (scaled by one minus the correlation's peak)")
     agreement_min_contrast: float = Field(
         gt=0, description="how far the ring and the H must stand out of the green where a pose puts them, in units of the green's spread"
     )

@@ -180,13 +180,15 @@ def correlate_yaw(
     pad: PadGeometry,
     bins: int,
     mismatch_exponent: float,
+    sigma_scale: float,
     min_in_view: float = 0.3,
 ) -> YawMeasurement | None:
     """Yaw of the pad about its known centre by polar correlation of the orange and white evidence images.
 
     The peak's sharpness and the correlation's noise give the yaw's σ for a pattern like the model. A weaker match
     means part of the view is unlike it (occluded, shadowed, blurred) and pulls the peak in ways that noise does not
-    show, so σ is divided by ``peak ** mismatch_exponent``.
+    show, so σ is divided by ``peak ** mismatch_exponent``; ``sigma_scale`` calibrates the sharpness-and-noise
+    estimate against measured errors.
     """
     f = 0.5 * (camera.fx + camera.fy)
     footprint = 1.0 / (scale * f)  # metres of pad per pixel
@@ -254,5 +256,5 @@ def correlate_yaw(
     steps[0] = score[0] - score[-1]
     np.subtract(score[1:], score[:-1], out=steps[1:])
     noise = math.sqrt(max(0.0, float(steps @ steps) / bins - (float(steps.sum()) / bins) ** 2)) / math.sqrt(2)
-    sigma = step * max(0.05, noise / max(-curvature, 1e-9)) / max(mid, 0.05) ** mismatch_exponent if curvature < 0 else math.pi
+    sigma = sigma_scale * step * max(0.05, noise / max(-curvature, 1e-9)) / max(mid, 0.05) ** mismatch_exponent if curvature < 0 else math.pi
     return YawMeasurement(math.remainder(yaw, 2 * math.pi), float(sigma), float(mid), margin, math.remainder(alternative, 2 * math.pi), arrow_used)

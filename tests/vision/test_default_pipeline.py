@@ -551,3 +551,20 @@ def test_a_weak_match_of_the_pattern_carries_its_mismatch_in_the_yaws_sigma(rend
     yaws = _yaws_of_noise_draws(render, pipeline, (x, y, z, roll_deg, pitch_deg, yaw_deg), navdata_error, quality, **kwargs)
     assert all(error < 3.0 * sigma for error, sigma, _ in yaws), yaws
     assert len(yaws) >= 3
+
+
+def test_a_blur_widens_a_corner_yaws_sigma_and_a_sharp_frame_keeps_it_narrow(render, settings, camera):
+    """Corners a blur drags along its direction turn the H (calibration seed 2, 6-px motion blur 2.1 m up: 2.6° off),
+    while a shared shift or growth of the H does not. So a corner yaw's shared turn grows with how much the blur
+    widens the rim's step: the blurred frame's yaws are within 3σ, and the same scene sharp claims half a degree, not
+    the degree a fixed shared error would give it."""
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    pose = (-0.2715, 0.3162, 2.0927, 3.859, -8.076, -75.483)
+    lighting = Lighting(sun_elevation_rad=1.1282, sun_azimuth_rad=0.4709)
+    blurred = _yaws_of_noise_draws(render, pipeline, pose, (-0.0029, 0.0042), 71, lighting=lighting, effects=CameraEffects(noise_sigma=2.84, blur_px=(5.965, -3.796)))
+    sharp = _yaws_of_noise_draws(render, pipeline, pose, (-0.0029, 0.0042), 71, lighting=lighting, effects=CameraEffects(noise_sigma=2.84))
+    assert len(blurred) >= 6 and len(sharp) == 8
+    assert all(error < 3.0 * sigma for error, sigma, _ in blurred + sharp), (blurred, sharp)
+    assert all("corners" in methods for _, _, methods in sharp)
+    assert float(np.median([sigma for _, sigma, _ in sharp])) < 0.6, sharp
+    assert float(np.median([sigma for _, sigma, _ in blurred])) > 1.5 * float(np.median([sigma for _, sigma, _ in sharp])), (blurred, sharp)

@@ -88,3 +88,19 @@ def test_an_edge_is_read_from_a_window_centred_on_it():
     twice = refine_edge_points(scalar, start, outward, 3.0, passes=2).points[0, 0]
     assert once - edge < -0.5
     assert abs(twice - edge) < 0.1
+
+
+def test_an_edges_ramp_width_grows_with_its_blur():
+    """The width of a step's ramp from its 75 % to its 25 % level is half a linear ramp's length (a pixel's
+    interpolation widens a sharp one a little): it is what tells a blurred frame, whose corners turn the pattern,
+    from a sharp one."""
+    from estimation.features import refine_edge_points
+
+    columns = np.arange(80, dtype=np.float32)
+    widths = []
+    for length in (0.5, 2.0, 4.0):
+        profile = 200.0 - 150.0 * np.clip((columns - 40.3) / length + 0.5, 0.0, 1.0)
+        scalar = np.repeat(profile[None, :], 20, axis=0).astype(np.float32)
+        widths.append(float(refine_edge_points(scalar, np.array([[40.0, 10.0]]), np.array([[1.0, 0.0]]), 3.0, passes=2).ramp_px[0]))
+    assert widths[0] < 0.8
+    assert np.allclose(widths[1:], [1.0, 2.0], atol=0.1)
