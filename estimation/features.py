@@ -206,7 +206,7 @@ class EdgeProfile:
     points: np.ndarray
     contrast: np.ndarray
     kept: np.ndarray | None = None
-    ramp_px: np.ndarray | None = None
+    ramp_px: np.ndarray | None = None  # only when asked for
 
 
 def refine_edge_points(
@@ -218,6 +218,7 @@ def refine_edge_points(
     min_contrast: float = 10.0,
     kept: bool = False,
     passes: int = 1,
+    ramp: bool = False,
 ) -> EdgeProfile:
     """Move each edge point along its outward normal to where the scalar crosses half-way.
 
@@ -228,13 +229,14 @@ def refine_edge_points(
     with several crossings are dropped. With ``passes`` > 1 each later pass
     reads the crossing again from a window centred on the previous one: a
     window off the edge cuts a blurred step's ramp short on one side, which
-    moves the half-way level and so the crossing.
+    moves the half-way level and so the crossing. With ``ramp`` the last pass
+    also reads each step's ramp width (``EdgeProfile.ramp_px``).
     """
     if len(points) == 0:
-        return EdgeProfile(np.zeros((0, 2)), np.zeros(0), np.zeros(0, int) if kept else None, np.zeros(0))
+        return EdgeProfile(np.zeros((0, 2)), np.zeros(0), np.zeros(0, int) if kept else None, np.zeros(0) if ramp else None)
     if passes > 1:
         first = refine_edge_points(scalar, points, normals, half_length_px, step_px, min_contrast, True, passes - 1)
-        again = refine_edge_points(scalar, first.points, normals[first.kept], half_length_px, step_px, min_contrast, True)
+        again = refine_edge_points(scalar, first.points, normals[first.kept], half_length_px, step_px, min_contrast, True, 1, ramp)
         return EdgeProfile(again.points, again.contrast, first.kept[again.kept] if kept else None, again.ramp_px)
     offsets = np.arange(-half_length_px, half_length_px + 1e-9, step_px)
     xs = (points[:, 0:1] + normals[:, 0:1] * offsets[None, :]).astype(np.float32)
@@ -246,8 +248,11 @@ def refine_edge_points(
     offset, n_changes = _first_drop_below(prof, 0.5 * (inside + outside), offsets, step_px)
     good = (n_changes == 1) & (contrast > min_contrast) & np.isfinite(offset)
     refined = points + normals * offset[:, None]
-    ramp = _first_drop_below(prof[good], (outside + 0.25 * contrast)[good], offsets, step_px)[0] - _first_drop_below(prof[good], (outside + 0.75 * contrast)[good], offsets, step_px)[0]
-    return EdgeProfile(refined[good], contrast[good], np.flatnonzero(good) if kept else None, ramp)
+    width = None
+    if ramp:
+        low, high = (outside + 0.25 * contrast)[good], (outside + 0.75 * contrast)[good]
+        width = _first_drop_below(prof[good], low, offsets, step_px)[0] - _first_drop_below(prof[good], high, offsets, step_px)[0]
+    return EdgeProfile(refined[good], contrast[good], np.flatnonzero(good) if kept else None, width)
 
 
 def _first_drop_below(prof: np.ndarray, level: np.ndarray, offsets: np.ndarray, step_px: float) -> tuple[np.ndarray, np.ndarray]:

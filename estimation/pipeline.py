@@ -761,7 +761,7 @@ class DefaultPipeline:
         x0, y0, x1, y1 = box
         luma = -gray[y0:y1, x0:x1].astype(np.float32)
         normals = self._outward_normals(edge_w, params[1:], edge_px, roll, pitch)  # the colour edge's points, already mapped
-        refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=min_contrast, passes=2)
+        refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=min_contrast, passes=2, ramp=True)
         if len(refined.points) < max(12, 0.6 * len(edge_px)):
             return None
         px = refined.points + (x0, y0)

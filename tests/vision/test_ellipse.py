@@ -101,6 +101,6 @@ def test_an_edges_ramp_width_grows_with_its_blur():
     for length in (0.5, 2.0, 4.0):
         profile = 200.0 - 150.0 * np.clip((columns - 40.3) / length + 0.5, 0.0, 1.0)
         scalar = np.repeat(profile[None, :], 20, axis=0).astype(np.float32)
-        widths.append(float(refine_edge_points(scalar, np.array([[40.0, 10.0]]), np.array([[1.0, 0.0]]), 3.0, passes=2).ramp_px[0]))
+        widths.append(float(refine_edge_points(scalar, np.array([[40.0, 10.0]]), np.array([[1.0, 0.0]]), 3.0, passes=2, ramp=True).ramp_px[0]))
     assert widths[0] < 0.8
     assert np.allclose(widths[1:], [1.0, 2.0], atol=0.1)
