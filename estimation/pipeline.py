@@ -501,14 +501,16 @@ class DefaultPipeline:
         """The px of error the H's corners share in turning the pattern. A shared shift or growth of the H does not
         turn it (the H is symmetric). A blur does, along its direction, so one part grows with how much wider than
         sharp the rim's brightness step is; what hides or shades part of the H (a rope, a shadow's edge) does too,
-        so the other grows with the share of the pattern unlike the model (one minus the correlation's peak).
+        so the other is the share of the pattern unlike the model (one minus the correlation's peak) times the
+        largest move of a corner the fit keeps (``corner_outlier_px``).
         Without both measured, the shared edge error ``bias_px`` stands in.
         """
         if disc is None or disc.ramp_px is None or match_peak is None:
             return bias_px
         prm = self.params
         blur = prm.blur_turn_px_per_px * math.sqrt(max(0.0, disc.ramp_px**2 - prm.sharp_ramp_px**2))
-        return math.hypot(blur, prm.mismatch_turn_px * (1.0 - match_peak))
+        # What hides part of the H can move a corner by up to the fit's outlier limit and leave it in the fit.
+        return math.hypot(blur, prm.corner_outlier_px * (1.0 - match_peak))
 
     def _with_systematic(self, sim: Similarity, bias: float, turn_px: float, size_rel: float) -> Similarity:
         """Add the error every feature of a frame shares: an edge or corner found ``bias`` px off in the same way

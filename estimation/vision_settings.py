@@ -86,7 +86,6 @@ class DefaultVisionSettings(BaseModel):
     yaw_correlation_sigma_scale: float = Field(gt=0, le=10, description="the correlation's yaw σ (from its peak's sharpness and noise) is multiplied by this")
     sharp_ramp_px: float = Field(gt=0, description="px; a sharp rim's brightness step is this wide from its 75 % to its 25 % level")
     blur_turn_px_per_px: float = Field(ge=0, description="px of error the H's corners share in turning the pattern, per px a blur widens the rim's step beyond sharp_ramp_px")
-    mismatch_turn_px: float = Field(ge=0, description="px of error the H's corners share in turning the pattern where none of it matches the model (scaled by one minus the correlation's peak)")
     agreement_min_contrast: float = Field(
         gt=0, description="how far the ring and the H must stand out of the green where a pose puts them, in units of the green's spread"
     )
