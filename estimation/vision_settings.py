@@ -68,7 +68,7 @@ class DefaultVisionSettings(BaseModel):
     max_height_sigma_rel: float = Field(gt=0, le=10, description="a fix whose height σ is above this share of its height is not reported: it knows little, and its covariance's narrow direction misleads the filter")
     corner_window_px: int = Field(ge=1, description="cornerSubPix half window that places a corner (kept below half the H's leg width)")
     corner_search_px: int = Field(ge=1, description="half window of a first, wider cornerSubPix that finds the corner close above the pad, where the hypothesis is pixels off")
-    corner_outlier_px: float = Field(gt=0, description="RANSAC inlier threshold for point features")
+    corner_outlier_px: float = Field(gt=0, description="RANSAC inlier threshold for point features, and so the furthest something hiding part of the H can move a corner that stays in the fit")
     attitude_sigma_deg: float = Field(gt=0, description="navdata roll/pitch noise, weighs the tilt prior")
     free_tilt_sigma_deg: float = Field(gt=0, description="tilt prior when no navdata attitude is given")
     edge_sigma_px: float = Field(gt=0, description="noise of one sub-pixel edge point")
