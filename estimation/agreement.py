@@ -27,6 +27,7 @@ import numpy as np
 from estimation.camera import CameraModel
 from estimation.geometry import PadGeometry
 from estimation.pose import Similarity, from_level_plane
+from estimation.stats import mean, median
 
 _MIN_PART_PX = 3.0  # narrower parts blur into the green: not judged
 _BORDER_PX = 2.0
@@ -140,8 +141,8 @@ class PartContrast:
 
 def _level_and_noise(values: np.ndarray) -> tuple[float, float]:
     """A sample's median and its robust spread (1.4826 × MAD), plus 2 DN for quantisation and compression."""
-    level = float(np.median(values))
-    return level, 1.4826 * float(np.median(np.abs(values - level))) + 2.0
+    level = median(values)
+    return level, 1.4826 * median(np.abs(values - level)) + 2.0
 
 
 def part_contrast(
@@ -189,18 +190,18 @@ def part_contrast(
     level, spread = _level_and_noise(green)
 
     def judged(k: int, width_m: float, min_visible: float = _MIN_VISIBLE) -> float | None:
-        if width_m * px_per_m < _MIN_PART_PX or ins[k].mean() < min_visible:
+        if width_m * px_per_m < _MIN_PART_PX or mean(ins[k]) < min_visible:
             return None
-        return (float(np.median(vals[k][ins[k]])) - level) / spread
+        return (median(vals[k][ins[k]]) - level) / spread
 
     def step_over(k: int, ref: int) -> tuple[float, float, float]:
         """The green beside part ``k`` (sampled at ``ref``): its level, ``k``'s brightness step over it, and its noise."""
         near_level, noise = _level_and_noise(vals[ref][ins[ref]])
-        return near_level, float(np.median(vals[k][ins[k]])) - near_level, noise
+        return near_level, median(vals[k][ins[k]]) - near_level, noise
 
     def relative(k: int, ref: int, width_m: float) -> float | None:
         """(part − green beside it) / that green: a ratio, so the same in a shadow as in the sun."""
-        if width_m * px_per_m < _MIN_PART_PX or ins[k].mean() < _MIN_VISIBLE or ins[ref].mean() < _MIN_VISIBLE:
+        if width_m * px_per_m < _MIN_PART_PX or mean(ins[k]) < _MIN_VISIBLE or mean(ins[ref]) < _MIN_VISIBLE:
             return None
         near_level, step, noise = step_over(k, ref)
         if abs(step) < 3.0 * noise:
@@ -211,14 +212,14 @@ def part_contrast(
         """(blue step) / (brightness step) of part ``k`` over the green beside it (``ref``); None without a clear step."""
         if blues is None or not ins[k].any() or not ins[ref].any():
             return None
-        step = float(np.median(vals[k][ins[k]])) - float(np.median(vals[ref][ins[ref]]))
+        step = median(vals[k][ins[k]]) - median(vals[ref][ins[ref]])
         if step <= 3.0 * spread:
             return None
-        return (float(np.median(blues[k][ins[k]])) - float(np.median(blues[ref][ins[ref]]))) / step
+        return (median(blues[k][ins[k]]) - median(blues[ref][ins[ref]])) / step
 
     def crossed(k: int, ref: int, halo: int) -> bool | None:
         """Is any point of the circle round place ``k`` half as bright over the green beside it as ``k`` itself?"""
-        if _HALO_CLEARANCE_M * px_per_m < _HALO_MIN_CLEARANCE_PX or ins[halo].mean() < 0.5 or not ins[k].any() or not ins[ref].any():
+        if _HALO_CLEARANCE_M * px_per_m < _HALO_MIN_CLEARANCE_PX or mean(ins[halo]) < 0.5 or not ins[k].any() or not ins[ref].any():
             return None
         near_level, step, noise = step_over(k, ref)
         if step <= 3.0 * noise:
@@ -232,14 +233,14 @@ def part_contrast(
         if green_red is None or brightness is None:
             return None
         red_level, red_spread = green_red
-        step = float(np.median(reds[k][ins[k]])) - red_level
+        step = median(reds[k][ins[k]]) - red_level
         # Orange and white are nearly as red as the sensor goes; colour bled by compression from a part a few
         # pixels away is a fraction of that: a red step under half the headroom is no evidence.
         return step / red_spread if step >= 0.5 * (255.0 - red_level) else None
 
     ring_rel = None
-    if samples.widths["ring"] * px_per_m >= _MIN_PART_PX and ins[1].mean() >= _MIN_VISIBLE_LONG:
-        ring_rel = (float(np.median(vals[1][ins[1]])) - level) / max(level, 8.0)
+    if samples.widths["ring"] * px_per_m >= _MIN_PART_PX and mean(ins[1]) >= _MIN_VISIBLE_LONG:
+        ring_rel = (median(vals[1][ins[1]]) - level) / max(level, 8.0)
     arrow_resolvable = samples.widths["arrow"] * px_per_m >= _MIN_PART_PX
     ring, h = judged(1, samples.widths["ring"], _MIN_VISIBLE_LONG), judged(2, samples.widths["h"], _MIN_VISIBLE_LONG)
     return PartContrast(
@@ -247,14 +248,14 @@ def part_contrast(
         h=h,
         arrow=relative(3, 5, samples.widths["arrow"]),
         twin=relative(4, 6, samples.widths["arrow"]),
-        arrow_in_view=bool(ins[3].mean() >= _MIN_VISIBLE),
-        twin_in_view=bool(ins[4].mean() >= _MIN_VISIBLE),
+        arrow_in_view=bool(mean(ins[3]) >= _MIN_VISIBLE),
+        twin_in_view=bool(mean(ins[4]) >= _MIN_VISIBLE),
         green_level=level,
         green_spread=spread,
         ring_ratio=ring_rel,
-        h_ratio=None if h is None else (float(np.median(vals[2][ins[2]])) - level) / max(level, 8.0),
-        arrow_blue=blueness(3, 5) if arrow_resolvable and ins[3].mean() >= _MIN_VISIBLE else None,
-        twin_blue=blueness(4, 6) if arrow_resolvable and ins[4].mean() >= _MIN_VISIBLE else None,
+        h_ratio=None if h is None else (median(vals[2][ins[2]]) - level) / max(level, 8.0),
+        arrow_blue=blueness(3, 5) if arrow_resolvable and mean(ins[3]) >= _MIN_VISIBLE else None,
+        twin_blue=blueness(4, 6) if arrow_resolvable and mean(ins[4]) >= _MIN_VISIBLE else None,
         arrow_crossed=crossed(3, 5, 7) if arrow_resolvable else None,
         twin_crossed=crossed(4, 6, 8) if arrow_resolvable else None,
         ring_red=red_step(1, ring),

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from estimation.ellipse import Ellipse
+from estimation.stats import mean
 
 
 # --------------------------------------------------------------------------- thesis §4.1.2
@@ -184,7 +185,7 @@ def contour_normals(contour: np.ndarray, mask: np.ndarray, reach: int = 3) -> np
     probe = np.rint(c + 2.5 * normal).astype(int)
     inside = mask[np.clip(probe[:, 1], 0, h - 1), np.clip(probe[:, 0], 0, w - 1)] > 0
     # One orientation for the whole contour (majority vote), robust to single noisy points.
-    if inside.mean() > 0.5:
+    if mean(inside) > 0.5:
         normal = -normal
     return normal
 

@@ -14,6 +14,8 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from estimation.stats import mean
+
 
 class HsvRange(BaseModel):
     """Inclusive HSV box for one colour: H in degrees (0–360), S and V in percent."""
@@ -125,7 +127,7 @@ def learn_range(
         return current
     samples = samples_hsv.reshape(-1, 3).astype(np.float64)
     hue = samples[:, 0] * (np.pi / 90.0)  # OpenCV H 0–180 → radians
-    sin_mean, cos_mean = float(np.sin(hue).mean()), float(np.cos(hue).mean())
+    sin_mean, cos_mean = mean(np.sin(hue)), mean(np.cos(hue))
     mean_h = math.degrees(math.atan2(sin_mean, cos_mean)) % 360.0
     resultant = math.hypot(sin_mean, cos_mean)
     std_h = math.degrees(math.sqrt(max(0.0, -2.0 * math.log(max(resultant, 1e-9)))))
@@ -153,6 +155,6 @@ def learn_range(
     half_v = max(min_width[2] / 2.0, spread * float(v.std()))
     return HsvRange(
         h=blend(current.h, mean_h, half_h, 360.0, True),
-        s=blend(current.s, float(s.mean()), half_s, 100.0, False),
-        v=blend(current.v, float(v.mean()), half_v, 100.0, False),
+        s=blend(current.s, mean(s), half_s, 100.0, False),
+        v=blend(current.v, mean(v), half_v, 100.0, False),
     )

@@ -52,6 +52,7 @@ from estimation.pose import (
     solve_similarity,
     to_level_plane,
 )
+from estimation.stats import mean, median
 from estimation.vision_settings import DefaultVisionSettings, ThesisVisionSettings, VisionSettings
 from estimation.vision_types import METHOD_NAMES, Features, PoseEstimate, VisionResult
 from estimation.yaw import YawMeasurement, correlate_yaw
@@ -617,7 +618,7 @@ class DefaultPipeline:
         if fit is None:
             return None
         params, res, edge_px, edge_w = fit
-        rms_px = float(np.sqrt(np.mean(res**2))) * self.focal
+        rms_px = math.sqrt(mean(res**2)) * self.focal
         # The H.264 stream carries colour at half resolution, so the rim's size is read again from the
         # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
         # the colour edge, which the deck's brightness texture cannot pull sideways.
@@ -664,7 +665,7 @@ class DefaultPipeline:
                 limit = final_limit
                 if k < 3:  # robust passes at 3, 2, 1 × the residuals' spread: a straight rope edge along part of the
                     # outline pulls the first fit off the arc, and one cut from 3σ to the final limit lost the rim
-                    limit = max(limit, (3.0 - k) * 1.4826 * float(np.median(np.abs(res - np.median(res)))))
+                    limit = max(limit, (3.0 - k) * 1.4826 * median(np.abs(res - median(res))))
                 inl = np.abs(res) < limit
                 if inl.sum() < max(12, 0.5 * found):
                     return None  # most of the outline is not one circle: not a disc
@@ -944,7 +945,7 @@ def _white_above(image_bgr: np.ndarray, green: np.ndarray) -> float:
     not_green = image_bgr[::step, ::step].min(axis=2)[green[::step, ::step] == 0]
     if not_green.size == 0:
         return _WHITE_MIN_DN
-    return min(max(_WHITE_MIN_DN, float(np.median(not_green)) + _WHITE_OVER_DECK_DN), _WHITE_MAX_DN)
+    return min(max(_WHITE_MIN_DN, median(not_green) + _WHITE_OVER_DECK_DN), _WHITE_MAX_DN)
 
 
 def _arc_bias_covariance(solve: np.ndarray, d: np.ndarray, bias: float) -> np.ndarray:
@@ -979,7 +980,7 @@ def border_inside(border_w: np.ndarray, params: np.ndarray, radius_m: float, tol
     if len(border_w) == 0:
         return 1.0
     distance = np.hypot(border_w[:, 0] - params[1], border_w[:, 1] - params[2])
-    return float(np.mean(distance <= params[0] * radius_m + tolerance_m))
+    return mean(distance <= params[0] * radius_m + tolerance_m)
 
 
 def _green_near(green: np.ndarray, params: np.ndarray, radius_m: float, camera: CameraModel, roll: float, pitch: float) -> np.ndarray:
@@ -1031,7 +1032,7 @@ def _consistent(matched: tuple[np.ndarray, np.ndarray], sigma_limit: float) -> b
         sim = similarity_from_points(model, w)
     except PoseSolveError:
         return False
-    rms = float(np.sqrt(np.mean(np.sum((sim.apply(model) - w) ** 2, axis=1))))
+    rms = math.sqrt(mean(np.sum((sim.apply(model) - w) ** 2, axis=1)))
     return rms < sigma_limit
 
 

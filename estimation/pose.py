@@ -26,6 +26,7 @@ import numpy as np
 
 from estimation.camera import CameraModel
 from estimation.frames import rot_x, rot_y, wrap_angle
+from estimation.stats import mean
 
 
 class PoseSolveError(ValueError):
@@ -394,7 +395,7 @@ def tilt_sensitivity(sim: Similarity, pitch: float, pad_radius: float) -> np.nda
         dwy = az * wx + ax + wy * dz
         d_alpha = float(px @ dwx + py @ dwy) / denom
         d_beta = float(py @ dwx - px @ dwy) / denom
-        out[:, col] = ((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, dwx.mean(), dwy.mean())
+        out[:, col] = ((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, mean(dwx), mean(dwy))
     return out
 
 

@@ -2,10 +2,14 @@
 
 The colour window must hold every pixel of the colour that matters, the
 closed-form pose maths must match the general matrix forms, and the
-homography-mapped yaw correlation must match the per-point projection.
+homography-mapped yaw correlation must match the per-point projection,
+and the small-sample statistics must be numpy's to the bit.
 """
 
 from __future__ import annotations
+
+import math
+import warnings
 
 import cv2
 import numpy as np
@@ -14,6 +18,7 @@ import pytest
 from estimation.frames import body_to_pad, rot_z, wrap_angle
 from estimation.hsv import colour_window, segment, to_hsv
 from estimation.pose import Similarity, _solve3, body_pose, fit_circle, pose_jacobian
+from estimation.stats import mean, median
 from estimation.yaw import _grid_pixels, polar_grid
 
 
@@ -98,3 +103,23 @@ def test_homography_grid_matches_per_point_projection(settings, camera):
         w = np.column_stack((scale * px.ravel() + tx, scale * py.ravel() + ty))
         pix = from_level_plane(w, camera, roll, pitch)
         assert np.allclose(mx.ravel(), pix[:, 0], atol=1e-3) and np.allclose(my.ravel(), pix[:, 1], atol=1e-3)
+
+
+def _same(a: float, b: float) -> bool:
+    """Equal to the bit: NaN to NaN, and -0.0 apart from 0.0."""
+    return (math.isnan(a) and math.isnan(b)) or (a == b and math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
+def test_small_sample_median_and_mean_are_numpys_to_the_bit():
+    rng = np.random.default_rng(6)
+    samples = [np.zeros(0), np.array([-0.0]), np.array([-0.0, -0.0]), np.array([1.0, np.nan, 2.0]), np.array([5e-324, -5e-324])]
+    for n in list(range(1, 40)) + [255, 256, 3001]:
+        samples += [rng.normal(0.0, 50.0, n), np.round(rng.normal(0.0, 3.0, n)) * rng.choice([-1.0, 1.0], n), rng.integers(0, 256, n).astype(np.uint8)]
+    for values in samples:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # numpy warns for an empty sample
+            assert _same(median(values), float(np.median(values))), values
+            if values.dtype == np.float64:
+                assert _same(mean(values), float(np.mean(values))), values
+                assert _same(mean(values > 0), float(np.mean(values > 0))), values  # a share of True
+    assert math.isnan(mean(np.zeros(0, bool)))
