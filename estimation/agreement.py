@@ -17,6 +17,7 @@ the arrow must also stand alone, with green all round it but for the ring.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from enum import Enum
@@ -153,15 +154,14 @@ def part_contrast(
     camera: CameraModel,
     samples: PadSamples,
     yaw_known: bool = True,
-    blue: np.ndarray | None = None,
-    red: np.ndarray | None = None,
+    image_bgr: np.ndarray | None = None,
 ) -> PartContrast | None:
     """Sample every part's predicted place in ``luma`` (the full-resolution brightness) under one hypothesis.
 
     None when too little green is in view to judge anything. Without a yaw (``yaw_known`` False) only the
-    green outside the ring is a reference: the rest depends on which way the H is turned. ``blue`` (the frame's
-    blue channel) adds how blue the arrow's two places are: what tells orange from a pale rope; ``red`` (its red
-    channel) the ring's and the H's step over the green in red.
+    green outside the ring is a reference: the rest depends on which way the H is turned. ``image_bgr`` (the
+    frame) adds how blue the arrow's two places are: what tells orange from a pale rope; and the ring's and the
+    H's step over the green in red.
     """
     f = 0.5 * (camera.fx + camera.fy)
     px_per_m = sim.scale * f
@@ -173,16 +173,20 @@ def part_contrast(
     inside = np.isfinite(pix).all(axis=1)
     inside &= (pix[:, 0] >= _BORDER_PX) & (pix[:, 0] <= w - 1 - _BORDER_PX) & (pix[:, 1] >= _BORDER_PX) & (pix[:, 1] <= h - 1 - _BORDER_PX)
     safe = np.where(inside[:, None], pix, 0.0).astype(np.float32)
-    values = cv2.remap(luma, safe[:, 0].reshape(1, -1), safe[:, 1].reshape(1, -1), cv2.INTER_LINEAR).reshape(-1).astype(np.float64)
-    split = np.cumsum(counts)[:-1]
-    vals, ins = np.split(values, split), np.split(inside, split)
+    map_x, map_y = safe[:, 0].reshape(1, -1), safe[:, 1].reshape(1, -1)
+    values = cv2.remap(luma, map_x, map_y, cv2.INTER_LINEAR).reshape(-1).astype(np.float64)
+    ends = list(itertools.accumulate(counts))
 
-    def channel(image: np.ndarray | None) -> list[np.ndarray] | None:
-        if image is None:
-            return None
-        return np.split(cv2.remap(image, safe[:, 0].reshape(1, -1), safe[:, 1].reshape(1, -1), cv2.INTER_LINEAR).reshape(-1).astype(np.float64), split)
+    def by_part(a: np.ndarray) -> list[np.ndarray]:
+        return [a[start:end] for start, end in zip([0] + ends[:-1], ends)]
 
-    blues, reds = channel(blue), channel(red)
+    vals, ins = by_part(values), by_part(inside)
+    blues, reds = None, None
+    if image_bgr is not None:
+        # All three channels in one remap of the frame, with the weights a channel alone gets: a channel of the
+        # frame is not contiguous, and OpenCV copied the whole of it for each of its ~200 samples.
+        colour = cv2.remap(image_bgr, map_x, map_y, cv2.INTER_LINEAR).reshape(-1, 3).astype(np.float64)
+        blues, reds = by_part(colour[:, 0]), by_part(colour[:, 2])
     green_ok = ins[0] if yaw_known else ins[0] & (np.arange(counts[0]) < samples.green_outer)
     green = vals[0][green_ok]
     if len(green) < 4:

@@ -383,7 +383,7 @@ class DefaultPipeline:
             # H's half-size (8.7 m for 4.6 m, 13σ) once passed every other check.
             return self._nothing(f"dim frame: rim of {len(disc.edge_px)} points", per_method)
         # Agreement before trust: the whole pad model must be where the pose puts it.
-        contrast = part_contrast(gray, fused_sim, roll, pitch, self.camera, self._pad_samples, yaw_observed, image_bgr[:, :, 0], image_bgr[:, :, 2])
+        contrast = part_contrast(gray, fused_sim, roll, pitch, self.camera, self._pad_samples, yaw_observed, image_bgr)
         why = model_disagrees(contrast, prm.agreement_min_contrast, with_h=yaw_observed)
         if why is not None:
             return self._nothing(why, per_method)
