@@ -375,6 +375,15 @@ def body_pose_with_covariance(
 _RIM_DIRECTIONS = np.column_stack((np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)))
 
 
+@lru_cache(maxsize=16)
+def _rim_points(pad_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """x and y of the eight outline points :func:`tilt_sensitivity` refits on (read-only; one pad asks for them often)."""
+    points = (_RIM_DIRECTIONS[:, 0] * pad_radius, _RIM_DIRECTIONS[:, 1] * pad_radius)
+    for p in points:
+        p.flags.writeable = False
+    return points
+
+
 def tilt_sensitivity(sim: Similarity, pitch: float, pad_radius: float) -> np.ndarray:
     """∂(s, yaw, tx, ty) / ∂(roll, pitch): how the level-plane similarity moves when the tilt used to level the
     pixels is off, refitted on the pad's outline (radius ``pad_radius``).
@@ -384,19 +393,21 @@ def tilt_sensitivity(sim: Similarity, pitch: float, pad_radius: float) -> np.nda
     similarity is linear in the points it is fitted to. Neither the roll nor the camera enters: the rays are already
     in Y.
     """
-    px, py = _RIM_DIRECTIONS[:, 0] * pad_radius, _RIM_DIRECTIONS[:, 1] * pad_radius
+    px, py = _rim_points(pad_radius)
     alpha, beta = sim.scale * math.cos(sim.yaw), sim.scale * math.sin(sim.yaw)
     wx, wy = alpha * px + beta * py + sim.tx, -beta * px + alpha * py + sim.ty
     denom = 8 * pad_radius**2
-    out = np.zeros((4, 2))
-    for col, (ax, ay, az) in enumerate(((math.cos(pitch), 0.0, -math.sin(pitch)), (0.0, 1.0, 0.0))):
-        dz = ax * wy - ay * wx  # d = a × (wx, wy, -1)
-        dwx = -ay - az * wy + wx * dz
-        dwy = az * wx + ax + wy * dz
-        d_alpha = float(px @ dwx + py @ dwy) / denom
-        d_beta = float(py @ dwx - px @ dwy) / denom
-        out[:, col] = ((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, mean(dwx), mean(dwy))
-    return out
+    # Both axes at once, a row each (roll, pitch): the same arithmetic per element as one axis at a time.
+    ax, ay, az = np.array([[math.cos(pitch), 0.0], [0.0, 1.0], [-math.sin(pitch), 0.0]])[:, :, None]
+    dz = ax * wy - ay * wx  # d = a × (wx, wy, -1)
+    dwx = -ay - az * wy + wx * dz
+    dwy = az * wx + ax + wy * dz
+    columns = []
+    for row_x, row_y in zip(dwx, dwy):
+        d_alpha = (float(px @ row_x) + float(py @ row_y)) / denom
+        d_beta = (float(py @ row_x) - float(px @ row_y)) / denom
+        columns.append(((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, mean(row_x), mean(row_y)))
+    return np.array(list(zip(*columns)))
 
 
 def pose_jacobian(sim: Similarity, roll: float, pitch: float, camera: CameraModel) -> np.ndarray:
