@@ -417,14 +417,15 @@ class DefaultPipeline:
             # covariance (4 mm across a σ of 1.4 m, 0.4 m off at 0.68 m under glare) would mislead the filter.
             return self._nothing(f"height σ {sigma_z:.2f} m is {sigma_z / estimate.z:.0%} of {estimate.z:.2f} m: too little rim to size the pad", per_method)
         if circle_sim is not None:
+            rim_relative = self._relative(circle_sim, roll, pitch, att_sigma)  # the rim's and the arrow's: same but for the yaw
             rim = circle_sim if half_turn is None else Similarity(circle_sim.scale, fused_sim.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, math.sqrt(max(fused_sim.covariance[1, 1], 0.0))), circle_sim.rms)
-            rim_estimate = self._report(rim, roll, pitch, att_sigma, half_turn is not None, half_turn is not None, timestamp, ("ellipse",), disc.rms_px)
+            rim_estimate = self._report(rim, roll, pitch, att_sigma, half_turn is not None, half_turn is not None, timestamp, ("ellipse",), disc.rms_px, rim_relative)
             # The rim placed with the frame's yaw when there is one; the rim itself never shows a yaw.
             per_method["ellipse"] = None if rim_estimate is None else dataclasses.replace(rim_estimate, yaw=None)
             if half_turn == "arrow" and yaw_meas is not None:
                 arrow_yaw = _nearest_half_turn(yaw_meas.yaw, fused_sim.yaw)
                 with_yaw = Similarity(circle_sim.scale, arrow_yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, yaw_meas.sigma), circle_sim.rms)
-                per_method["arrow"] = self._report(with_yaw, roll, pitch, att_sigma, True, True, timestamp, ("arrow",), disc.rms_px)
+                per_method["arrow"] = self._report(with_yaw, roll, pitch, att_sigma, True, True, timestamp, ("arrow",), disc.rms_px, rim_relative)
         if corner_sim is not None:
             # The H's corners alone leave the half-turn open: they take the frame's decision, or report both.
             aligned = corner_sim if abs(wrap_angle(corner_sim.yaw - fused_sim.yaw)) < math.pi / 2 else half_turned(corner_sim)
@@ -519,9 +520,14 @@ class DefaultPipeline:
             return last.yaw
         return None
 
-    def _report(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, half_turn_known: bool, timestamp: float, methods: tuple[str, ...], residual_px: float) -> PoseEstimate | None:
-        """The estimate of the kind the frame supports: full pose, both half-turns (ambiguous), or relative only."""
-        relative = self._relative(sim, roll, pitch, att_sigma)
+    def _report(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, half_turn_known: bool, timestamp: float, methods: tuple[str, ...], residual_px: float, relative: tuple[np.ndarray, np.ndarray] | None = None) -> PoseEstimate | None:
+        """The estimate of the kind the frame supports: full pose, both half-turns (ambiguous), or relative only.
+
+        ``relative``: ``_relative(sim)`` when the caller has it already (the rim's reports differ only in the yaw,
+        which it does not see); computed here otherwise.
+        """
+        if relative is None:
+            relative = self._relative(sim, roll, pitch, att_sigma)
         if relative is None:
             return None
         rel, rel_cov = relative
