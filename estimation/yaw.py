@@ -190,7 +190,7 @@ def correlate_yaw(
     """
     f = 0.5 * (camera.fx + camera.fy)
     footprint = 1.0 / (scale * f)  # metres of pad per pixel
-    radial_step = float(np.clip(footprint / 2, 0.008, 0.032))
+    radial_step = min(max(footprint / 2, 0.008), 0.032)  # np.clip costs ~6 µs on a scalar
     radial_step = float(2.0 ** round(math.log2(radial_step / 0.008))) * 0.008  # few cached grids
     # Blur the template like one pixel blurs the pad (quantised in half-octaves so templates are cached).
     blur = 0.5 * float(2.0 ** (round(2 * math.log2(max(footprint, 1e-4))) / 2))
@@ -244,7 +244,7 @@ def correlate_yaw(
     curvature = left - 2 * mid + right
     delta = 0.5 * (left - right) / curvature if curvature < 0 else 0.0
     step = 2 * math.pi / bins
-    yaw = (k + float(np.clip(delta, -0.5, 0.5))) * step
+    yaw = (k + float(min(max(delta, -0.5), 0.5))) * step
     opposite = (k + bins // 2) % bins
     window = [(opposite + d) % bins for d in range(-bins // 36, bins // 36 + 1)]
     margin = float(mid - score[window].max())
