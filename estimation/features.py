@@ -238,8 +238,11 @@ def refine_edge_points(
         again = refine_edge_points(scalar, first.points, normals[first.kept], half_length_px, step_px, min_contrast, True)
         return EdgeProfile(again.points, again.contrast, first.kept[again.kept] if kept else None)
     offsets = np.arange(-half_length_px, half_length_px + 1e-9, step_px)
-    xs = (points[:, 0:1] + normals[:, 0:1] * offsets[None, :]).astype(np.float32)
-    ys = (points[:, 1:2] + normals[:, 1:2] * offsets[None, :]).astype(np.float32)
+    # Sample positions computed in float64 and rounded once to the float32 maps, without a float64 temporary.
+    xs = np.empty((len(points), len(offsets)), np.float32)
+    ys = np.empty_like(xs)
+    np.add(points[:, 0:1], normals[:, 0:1] * offsets, out=xs, casting="same_kind")
+    np.add(points[:, 1:2], normals[:, 1:2] * offsets, out=ys, casting="same_kind")
     prof = cv2.remap(scalar, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
     inside = 0.5 * (prof[:, 0] + prof[:, 1])  # the mean of two samples, without np.mean's overhead
     outside = 0.5 * (prof[:, -2] + prof[:, -1])
@@ -247,15 +250,15 @@ def refine_edge_points(
     mid = 0.5 * (inside + outside)
     above = prof > mid[:, None]
     # first index where the profile drops from above to below the mid level
-    change = above[:, :-1] & ~above[:, 1:]
-    n_changes = change.sum(axis=1)
+    change = above[:, :-1] > above[:, 1:]
+    n_changes = change.view(np.uint8) @ np.ones(change.shape[1], np.uint8)  # a row's count: a third of a bool sum's cost
     idx = np.argmax(change, axis=1)
     rows = np.arange(len(points))
     p0 = prof[rows, idx]
-    p1 = prof[rows, np.minimum(idx + 1, len(offsets) - 1)]
+    p1 = prof[rows, idx + 1]  # idx indexes the len - 1 steps: idx + 1 is a sample
     with np.errstate(divide="ignore", invalid="ignore"):
         frac = (p0 - mid) / (p0 - p1)
-    offset = offsets[idx] + np.clip(frac, 0.0, 1.0) * step_px
+    offset = offsets[idx] + np.minimum(np.maximum(frac, 0.0), 1.0) * step_px
     good = (n_changes == 1) & (contrast > min_contrast) & np.isfinite(offset)
     refined = points + normals * offset[:, None]
     return EdgeProfile(refined[good], contrast[good], np.flatnonzero(good) if kept else None)
