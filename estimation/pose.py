@@ -329,16 +329,16 @@ def body_pose(
 
 
 @lru_cache(maxsize=16)
-def _attitude_terms(roll: float, pitch: float, camera: CameraModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The camera lever arm turned by the tilt, and its derivatives by roll and pitch (one frame's constants)."""
+def _attitude_terms(roll: float, pitch: float, camera: CameraModel) -> tuple[tuple[float, float, float], ...]:
+    """The camera lever arm turned by the tilt, and its derivatives by roll and pitch (one frame's constants).
+
+    As Python floats: their users do scalar arithmetic with them, which numpy scalars make several times slower.
+    """
     off = camera.offset_vector
     ry, rx = rot_y(pitch), rot_x(roll)
     dx = np.array([[0.0, 0.0, 0.0], [0.0, -math.sin(roll), -math.cos(roll)], [0.0, math.cos(roll), -math.sin(roll)]])
     dy = np.array([[-math.sin(pitch), 0.0, math.cos(pitch)], [0.0, 0.0, 0.0], [-math.cos(pitch), 0.0, -math.sin(pitch)]])
-    terms = (ry @ rx @ off, ry @ dx @ off, dy @ rx @ off)
-    for t in terms:
-        t.flags.writeable = False
-    return terms
+    return tuple(tuple(t.tolist()) for t in (ry @ rx @ off, ry @ dx @ off, dy @ rx @ off))
 
 
 def body_pose_with_covariance(
