@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from estimation.stats import mean
+from estimation.stats import mean, std
 
 
 class HsvRange(BaseModel):
@@ -151,8 +151,8 @@ def learn_range(
         return (round(max(0.0, lo), 3), round(min(top, hi), 3))
 
     half_h = max(min_width[0] / 2.0, spread * std_h)
-    half_s = max(min_width[1] / 2.0, spread * float(s.std()))
-    half_v = max(min_width[2] / 2.0, spread * float(v.std()))
+    half_s = max(min_width[1] / 2.0, spread * std(s))
+    half_v = max(min_width[2] / 2.0, spread * std(v))
     return HsvRange(
         h=blend(current.h, mean_h, half_h, 360.0, True),
         s=blend(current.s, mean(s), half_s, 100.0, False),

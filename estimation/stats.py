@@ -1,10 +1,10 @@
-"""Median and mean of the small 1-D samples a frame takes dozens of, as numpy computes them, without its overhead.
+"""Median, mean and standard deviation of the small 1-D samples a frame takes dozens of, as numpy computes them, without its overhead.
 
 ``np.median`` costs ~18 µs a call whatever the size (axis handling, a NaN check, a mean of the two middle
-values) and ``ndarray.mean`` ~4 µs, where the arithmetic on a few to a few hundred samples is a fraction of
-a microsecond: the brightness samples of the pad's parts, the rim's residuals, the tilt terms. Both give the
+values) and ``ndarray.mean`` or ``std`` ~4–10 µs, where the arithmetic on a few to a few hundred samples is a fraction of
+a microsecond: the brightness samples of the pad's parts, the rim's residuals, the tilt terms, the colour samples. All give the
 same floating-point result as numpy's, bit for bit: the same middle values averaged the same way, the same
-reduction divided by the same count.
+reduction divided by the same count, the same squares of the same deviations.
 """
 
 from __future__ import annotations
@@ -37,3 +37,12 @@ def mean(values: np.ndarray) -> float:
     if values.dtype == np.bool_:
         return np.count_nonzero(values) / n
     return float(values.sum()) / n
+
+
+def std(values: np.ndarray) -> float:
+    """``np.std`` of a 1-D float64 array (the population's, ``ddof`` 0); NaN for none."""
+    n = len(values)
+    if n == 0:
+        return math.nan
+    deviation = values - float(values.sum()) / n
+    return math.sqrt(float((deviation * deviation).sum()) / n)

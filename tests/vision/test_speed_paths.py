@@ -18,7 +18,7 @@ import pytest
 from estimation.frames import body_to_pad, rot_z, wrap_angle
 from estimation.hsv import colour_window, segment, to_hsv
 from estimation.pose import Similarity, _solve3, body_pose, fit_circle, pose_jacobian
-from estimation.stats import mean, median
+from estimation.stats import mean, median, std
 from estimation.yaw import _grid_pixels, polar_grid
 
 
@@ -110,7 +110,7 @@ def _same(a: float, b: float) -> bool:
     return (math.isnan(a) and math.isnan(b)) or (a == b and math.copysign(1.0, a) == math.copysign(1.0, b))
 
 
-def test_small_sample_median_and_mean_are_numpys_to_the_bit():
+def test_small_sample_statistics_are_numpys_to_the_bit():
     rng = np.random.default_rng(6)
     samples = [np.zeros(0), np.array([-0.0]), np.array([-0.0, -0.0]), np.array([1.0, np.nan, 2.0]), np.array([5e-324, -5e-324])]
     for n in list(range(1, 40)) + [255, 256, 3001]:
@@ -121,5 +121,6 @@ def test_small_sample_median_and_mean_are_numpys_to_the_bit():
             assert _same(median(values), float(np.median(values))), values
             if values.dtype == np.float64:
                 assert _same(mean(values), float(np.mean(values))), values
+                assert _same(std(values), float(np.std(values))), values
                 assert _same(mean(values > 0), float(np.mean(values > 0))), values  # a share of True
     assert math.isnan(mean(np.zeros(0, bool)))
