@@ -265,7 +265,7 @@ class DefaultPipeline:
         weak_hint = None  # a noisy frame's correlation too weak to be a yaw: it only says where to look for the H's corners
         if disc is not None:
             circle_sim = self._circle_similarity(disc)
-            if disc.radius_px >= prm.yaw_min_disc_radius_px and (orange.any() or white.any()):
+            if disc.radius_px >= prm.yaw_min_disc_radius_px and (orange[roi].any() or white[roi].any()):  # nothing outside roi
                 evidence_o, evidence_w = _evidence(gray, roi)
                 correlated = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins, prm.yaw_mismatch_exponent)
                 yaw_meas = self._resolve_half_turn(correlated, timestamp)
@@ -780,8 +780,7 @@ class DefaultPipeline:
         except np.linalg.LinAlgError:
             c3 = np.eye(3)
         cov = np.zeros((4, 4))
-        idx = [0, 2, 3]
-        cov[np.ix_(idx, idx)] = c3
+        cov[_SCALE_AND_CENTRE] = c3
         cov[1, 1] = (math.pi**2) / 3  # the rim says nothing about the yaw
         return Similarity(float(s), 0.0, float(tx), float(ty), cov, disc.rms_px / self.params.edge_sigma_px)
 
@@ -904,6 +903,7 @@ _MAX_RIM_RMS_PX = 1.0  # a daylight rim fit's largest rms residual (a dim frame'
 _WHITE_MIN_DN = 170.0  # darkest channel of the H's white in daylight (the deck is 100–140)
 _WHITE_OVER_DECK_DN = 25.0  # in an over-exposed frame, white is at least this much above the deck's level...
 _WHITE_MAX_DN = 240.0  # ...and never above this: the H saturates
+_SCALE_AND_CENTRE = np.ix_([0, 2, 3], [0, 2, 3])  # the rim's (s, tx, ty) within a similarity's (s, yaw, tx, ty)
 
 
 def _convert_in_window(image_bgr: np.ndarray, window: tuple[slice, slice], code: int) -> np.ndarray:
