@@ -131,9 +131,17 @@ def greenness(image_bgr: np.ndarray) -> np.ndarray:
     return cv2.transform(image_bgr.astype(np.float32), np.array([[-0.5, 1.0, -0.5]], np.float32))
 
 
-def disc_contour(green_mask: np.ndarray, min_area_px: float) -> np.ndarray | None:
-    """Outer contour (N×2, int pixels) of the largest green blob, or None when there is none big enough."""
-    contours, _ = cv2.findContours(green_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+def disc_contour(green_mask: np.ndarray, min_area_px: float, window: tuple[slice, slice] | None = None) -> np.ndarray | None:
+    """Outer contour (N×2, int pixels) of the largest green blob, or None when there is none big enough.
+
+    ``window`` (rows, columns), when given, holds every pixel of the mask: the contours are traced there only (the
+    tracing costs with the size of the image it scans), in frame coordinates. OpenCV pads what it traces with empty
+    pixels, so a blob cut by the window's edge keeps the outline the whole frame gives it.
+    """
+    image, offset = green_mask, (0, 0)
+    if window is not None:
+        image, offset = green_mask[window], (window[1].start, window[0].start)
+    contours, _ = cv2.findContours(image, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE, offset=offset)
     if not contours:
         return None
     big = [c for c in contours if cv2.contourArea(c) >= min_area_px]

@@ -241,7 +241,7 @@ class DefaultPipeline:
             green = _segment_in_window(hsv, window, colour)
             if first_green is None:
                 first_green = green
-            disc = self._find_disc(image_bgr, gray, green, roll, pitch, window if normalised.noisy else None)
+            disc = self._find_disc(image_bgr, gray, green, roll, pitch, window if normalised.noisy else None, window)
             if disc is not None:
                 break
         region = disc.region if disc is not None else None
@@ -251,8 +251,9 @@ class DefaultPipeline:
         if region is None:
             return self._nothing("no green disc in view")
         rim_bias_px = disc.edge_bias_px * bias_gain if disc is not None else bias_px
-        # Everything after the green mask only looks inside the pad's region of the frame.
-        rx, ry, rw, rh = cv2.boundingRect(region)
+        # Everything after the green mask only looks inside the pad's region of the frame (itself inside the window).
+        rx, ry, rw, rh = cv2.boundingRect(region[window])
+        rx, ry = rx + window[1].start, ry + window[0].start
         roi = (slice(ry, ry + rh), slice(rx, rx + rw))
         white = np.zeros_like(region)
         orange = np.zeros_like(region)
@@ -288,7 +289,7 @@ class DefaultPipeline:
         def hypotheses():
             if disc_hyp is not None:
                 yield disc_hyp, "disc"
-            polygon = h_polygon(white, gray, 12.0, 0.015, 0) if white.any() else None
+            polygon = h_polygon(white, gray, 12.0, 0.015, 0) if white[roi].any() else None
             hint = yaw_meas.yaw if yaw_meas is not None else (self._last.yaw if self._last is not None and self._last.yaw is not None else None)
             if polygon is not None and 4 <= len(polygon.inner) <= 6:
                 inner_w = to_level_plane(polygon.inner, self.camera, roll, pitch)
@@ -581,15 +582,15 @@ class DefaultPipeline:
     def _nothing(self, why: str, per_method: dict | None = None) -> VisionResult:
         return VisionResult(None, per_method or {name: None for name in METHOD_NAMES}, Features(), self.name, None, why)
 
-    def _find_disc(self, image_bgr: np.ndarray, gray: np.ndarray, green: np.ndarray, roll: float, pitch: float, noisy_window: tuple[slice, slice] | None = None) -> _Disc | None:
+    def _find_disc(self, image_bgr: np.ndarray, gray: np.ndarray, green: np.ndarray, roll: float, pitch: float, noisy_window: tuple[slice, slice] | None = None, window: tuple[slice, slice] | None = None) -> _Disc | None:
         """The green disc's rim and circle, or None. ``noisy_window``: a noisy (brightened) frame's colour window,
-        where ``gray`` is valid; None for any other frame."""
+        where ``gray`` is valid; None for any other frame. ``window``: the colour window, which holds all of ``green``."""
         prm = self.params
         noisy = noisy_window is not None
         # Amplified noise scatters a dim frame's rim points wider: the fit's limits open with it.
         outlier_px, max_rms_px = (prm.dim_noisy_edge_outlier_px, prm.dim_noisy_max_rim_rms_px) if noisy else (prm.edge_outlier_px, _MAX_RIM_RMS_PX)
         refit_contrast = prm.dim_noisy_luma_refit_min_contrast_dn if noisy else prm.luma_refit_min_contrast_dn
-        contour = disc_contour(green, prm.min_disc_area_px)
+        contour = disc_contour(green, prm.min_disc_area_px, window)
         if contour is None:
             return None
         h, w = green.shape

@@ -1,6 +1,7 @@
 """The shortcuts that make the default pipeline fast must not change what it sees.
 
-The colour window must hold every pixel of the colour that matters, the
+The colour window must hold every pixel of the colour that matters (and
+tracing the disc's outline in it must find the frame's), the
 closed-form pose maths must match the general matrix forms, and the
 homography-mapped yaw correlation must match the per-point projection,
 and the small-sample statistics must be numpy's to the bit.
@@ -15,6 +16,7 @@ import cv2
 import numpy as np
 import pytest
 
+from estimation.features import disc_contour
 from estimation.frames import body_to_pad, rot_z, wrap_angle
 from estimation.hsv import colour_window, segment, to_hsv
 from estimation.pose import Similarity, _solve3, body_pose, fit_circle, pose_jacobian
@@ -124,3 +126,19 @@ def test_small_sample_statistics_are_numpys_to_the_bit():
                 assert _same(std(values), float(np.std(values))), values
                 assert _same(mean(values > 0), float(np.mean(values > 0))), values  # a share of True
     assert math.isnan(mean(np.zeros(0, bool)))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_disc_contour_traced_in_the_window_is_the_frames(seed):
+    """Blobs cut by the window's edge (a thin one can escape the sparse first look) keep the frame's outline."""
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        window = (slice(int(rng.integers(0, 60)), int(rng.integers(300, 361))), slice(int(rng.integers(0, 100)), int(rng.integers(500, 641))))
+        inside = np.zeros((window[0].stop - window[0].start, window[1].stop - window[1].start), np.uint8)
+        for _ in range(int(rng.integers(1, 5))):
+            centre = (int(rng.integers(-30, inside.shape[1] + 30)), int(rng.integers(-30, inside.shape[0] + 30)))
+            cv2.circle(inside, centre, int(rng.integers(5, 90)), 255, -1)
+        green = np.zeros((360, 640), np.uint8)
+        green[window] = inside
+        whole, part = disc_contour(green, 20.0), disc_contour(green, 20.0, window)
+        assert (whole is None and part is None) or np.array_equal(whole, part)
