@@ -131,17 +131,23 @@ def greenness(image_bgr: np.ndarray) -> np.ndarray:
     return cv2.transform(image_bgr.astype(np.float32), np.array([[-0.5, 1.0, -0.5]], np.float32))
 
 
-def disc_contour(green_mask: np.ndarray, min_area_px: float, window: tuple[slice, slice] | None = None) -> np.ndarray | None:
-    """Outer contour (N×2, int pixels) of the largest green blob, or None when there is none big enough.
+def outer_contours(mask: np.ndarray, window: tuple[slice, slice] | None = None, method: int = cv2.CHAIN_APPROX_NONE) -> tuple[np.ndarray, ...]:
+    """The outer contours of a binary mask, in frame coordinates.
 
     ``window`` (rows, columns), when given, holds every pixel of the mask: the contours are traced there only (the
-    tracing costs with the size of the image it scans), in frame coordinates. OpenCV pads what it traces with empty
-    pixels, so a blob cut by the window's edge keeps the outline the whole frame gives it.
+    tracing costs with the size of the image it scans). OpenCV pads what it traces with empty pixels, so a blob cut
+    by the window's edge keeps the outline the whole frame gives it.
     """
-    image, offset = green_mask, (0, 0)
+    image, offset = mask, (0, 0)
     if window is not None:
-        image, offset = green_mask[window], (window[1].start, window[0].start)
-    contours, _ = cv2.findContours(image, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE, offset=offset)
+        image, offset = mask[window], (window[1].start, window[0].start)
+    return cv2.findContours(image, cv2.RETR_EXTERNAL, method, offset=offset)[0]
+
+
+def disc_contour(green_mask: np.ndarray, min_area_px: float, window: tuple[slice, slice] | None = None) -> np.ndarray | None:
+    """Outer contour (N×2, int pixels) of the largest green blob, or None when there is none big enough.
+    ``window``: see :func:`outer_contours`."""
+    contours = outer_contours(green_mask, window)
     if not contours:
         return None
     big = [c for c in contours if cv2.contourArea(c) >= min_area_px]
@@ -159,9 +165,10 @@ def hull_mask(contour: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return mask
 
 
-def green_hull(green_mask: np.ndarray, min_area_px: float, share: float = 0.05) -> np.ndarray | None:
-    """Convex hull of all sizeable green pieces: close above the pad the H and ring cut the disc apart."""
-    contours, _ = cv2.findContours(green_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+def green_hull(green_mask: np.ndarray, min_area_px: float, share: float = 0.05, window: tuple[slice, slice] | None = None) -> np.ndarray | None:
+    """Convex hull of all sizeable green pieces: close above the pad the H and ring cut the disc apart.
+    ``window``: see :func:`outer_contours`."""
+    contours = outer_contours(green_mask, window, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
         return None
     areas = [cv2.contourArea(c) for c in contours]
@@ -301,10 +308,12 @@ def h_polygon(
     epsilon_frac: float,
     window_px: int,
     within: np.ndarray | None = None,
+    window: tuple[slice, slice] | None = None,
 ) -> HPolygon | None:
-    """Find the H as the largest white blob (inside ``within`` if given) and classify its polygon's vertices."""
+    """Find the H as the largest white blob (inside ``within`` if given) and classify its polygon's vertices.
+    ``window``: see :func:`outer_contours`."""
     mask = white_mask if within is None else cv2.bitwise_and(white_mask, within)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    contours = outer_contours(mask, window)
     if not contours:
         return None
     best = max(contours, key=cv2.contourArea)

@@ -247,7 +247,7 @@ class DefaultPipeline:
         region = disc.region if disc is not None else None
         if region is None:
             # Close above the pad the disc edge may be out of view: the H alone can still be used.
-            region = green_hull(first_green, prm.min_disc_area_px)
+            region = green_hull(first_green, prm.min_disc_area_px, window=window)
         if region is None:
             return self._nothing("no green disc in view")
         rim_bias_px = disc.edge_bias_px * bias_gain if disc is not None else bias_px
@@ -289,7 +289,7 @@ class DefaultPipeline:
         def hypotheses():
             if disc_hyp is not None:
                 yield disc_hyp, "disc"
-            polygon = h_polygon(white, gray, 12.0, 0.015, 0) if white[roi].any() else None
+            polygon = h_polygon(white, gray, 12.0, 0.015, 0, window=roi) if white[roi].any() else None
             hint = yaw_meas.yaw if yaw_meas is not None else (self._last.yaw if self._last is not None and self._last.yaw is not None else None)
             if polygon is not None and 4 <= len(polygon.inner) <= 6:
                 inner_w = to_level_plane(polygon.inner, self.camera, roll, pitch)
