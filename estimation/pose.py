@@ -26,7 +26,6 @@ import numpy as np
 
 from estimation.camera import CameraModel
 from estimation.frames import rot_x, rot_y, wrap_angle
-from estimation.stats import mean
 
 
 class PoseSolveError(ValueError):
@@ -402,11 +401,13 @@ def tilt_sensitivity(sim: Similarity, pitch: float, pad_radius: float) -> np.nda
     dz = ax * wy - ay * wx  # d = a × (wx, wy, -1)
     dwx = -ay - az * wy + wx * dz
     dwy = az * wx + ax + wy * dz
+    # The means of both axes' rows at once: a row's sum is the one a row alone gets.
+    mean_x, mean_y = (dwx.sum(axis=1) / len(px)).tolist(), (dwy.sum(axis=1) / len(px)).tolist()
     columns = []
-    for row_x, row_y in zip(dwx, dwy):
+    for row_x, row_y, shift_x, shift_y in zip(dwx, dwy, mean_x, mean_y):
         d_alpha = (float(px @ row_x) + float(py @ row_y)) / denom
         d_beta = (float(py @ row_x) - float(px @ row_y)) / denom
-        columns.append(((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, mean(row_x), mean(row_y)))
+        columns.append(((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, shift_x, shift_y))
     return np.array(list(zip(*columns)))
 
 
