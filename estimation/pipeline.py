@@ -233,12 +233,12 @@ class DefaultPipeline:
         window = colour_window(image_bgr, second_look, _WINDOW_MARGIN_PX, _WINDOW_STEP_PX)
         if window is None:
             return self._nothing("no green disc in view")
-        hsv = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2HSV)
+        hsv = cv2.cvtColor(image_bgr[window], cv2.COLOR_BGR2HSV)  # the window's own: no colour is looked for beyond it
         gray = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2GRAY)
         disc = None
         first_green = None
         for colour in looks:
-            green = _segment_in_window(hsv, window, colour)
+            green = _segment_in_window(hsv, window, gray.shape, colour)
             if first_green is None:
                 first_green = green
             disc = self._find_disc(image_bgr, gray, green, roll, pitch, window if normalised.noisy else None, window)
@@ -257,8 +257,9 @@ class DefaultPipeline:
         roi = (slice(ry, ry + rh), slice(rx, rx + rw))
         white = np.zeros_like(region)
         orange = np.zeros_like(region)
-        white[roi] = cv2.bitwise_and(segment(hsv[roi], white_box), region[roi])
-        orange[roi] = cv2.bitwise_and(segment(hsv[roi], orange_box), region[roi])
+        roi_hsv = hsv[ry - window[0].start : ry - window[0].start + rh, rx - window[1].start : rx - window[1].start + rw]
+        white[roi] = cv2.bitwise_and(segment(roi_hsv, white_box), region[roi])
+        orange[roi] = cv2.bitwise_and(segment(roi_hsv, orange_box), region[roi])
 
         per_method: dict[str, PoseEstimate | None] = {name: None for name in METHOD_NAMES}
         circle_sim: Similarity | None = None
@@ -919,10 +920,11 @@ def _convert_in_window(image_bgr: np.ndarray, window: tuple[slice, slice], code:
     return out
 
 
-def _segment_in_window(hsv: np.ndarray, window: tuple[slice, slice], colour: HsvRange) -> np.ndarray:
-    """Full-frame mask of ``colour``, thresholded inside ``window`` only (nothing of it lies outside)."""
-    mask = np.zeros(hsv.shape[:2], np.uint8)
-    mask[window] = segment(hsv[window], colour)
+def _segment_in_window(window_hsv: np.ndarray, window: tuple[slice, slice], shape: tuple[int, int], colour: HsvRange) -> np.ndarray:
+    """Full-frame mask (``shape``) of ``colour``, thresholded inside ``window`` only, whose HSV is ``window_hsv``
+    (nothing of it lies outside)."""
+    mask = np.zeros(shape, np.uint8)
+    mask[window] = segment(window_hsv, colour)
     return mask
 
 
