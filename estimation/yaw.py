@@ -208,14 +208,14 @@ def correlate_yaw(
         obs_w = cv2.remap(white_image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
     zones = _zone_templates(pad, bins, radial_step, blur)
     all_visible = bool(inside.all())
-    visible = inside.astype(np.float64)
+    visible = None if all_visible else inside.astype(np.float64)  # weights for the partly seen case only
     score = np.zeros(bins)
     total = 0.0
     arrow_used = False
     for obs, zone, rows in ((obs_o, zones[0], grid.arrow_rows), (obs_w, zones[1], ~grid.arrow_rows)):
         if all_visible:
-            o = obs[rows]
-            o = o - o.mean(axis=1, keepdims=True)
+            o = obs[rows]  # a copy: zero-meaned in place
+            o -= o.mean(axis=1, keepdims=True)
             norm = math.sqrt(float((o**2).sum()) * zone.energy)
         else:
             vis = visible[rows]
@@ -232,7 +232,8 @@ def correlate_yaw(
                 norm = np.sqrt(np.maximum(energy, 1e-12) * float((o**2).sum()))
         if np.all(np.asarray(norm) <= 1e-9):
             continue
-        spec = np.conj(np.fft.rfft(o, axis=1)) * zone.spectrum
+        spec = np.fft.rfft(o, axis=1)
+        spec = np.multiply(np.conjugate(spec, out=spec), zone.spectrum, out=spec)  # in place: no spectrum-sized temporaries
         score += np.fft.irfft(spec.sum(axis=0), n=bins) / norm
         total += 1.0
         arrow_used = arrow_used or zone is zones[0]
