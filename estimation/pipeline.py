@@ -534,8 +534,7 @@ class DefaultPipeline:
             return None
         rel, rel_cov = relative
         if yaw_observed and half_turn_known:
-            full = self._estimate(sim, roll, pitch, att_sigma, True, timestamp, methods, residual_px)
-            return None if full is None else dataclasses.replace(full, relative_position_body=rel, relative_covariance=rel_cov)
+            return self._estimate(sim, roll, pitch, att_sigma, True, timestamp, methods, residual_px, relative)
         cov = np.zeros((4, 4))
         cov[:3, :3] = rel_cov
         if not yaw_observed:
@@ -786,11 +785,13 @@ class DefaultPipeline:
         cov[1, 1] = (math.pi**2) / 3  # the rim says nothing about the yaw
         return Similarity(float(s), 0.0, float(tx), float(ty), cov, disc.rms_px / self.params.edge_sigma_px)
 
-    def _estimate(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, timestamp: float, methods: tuple[str, ...], residual_px: float) -> PoseEstimate | None:
+    def _estimate(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, timestamp: float, methods: tuple[str, ...], residual_px: float, relative: tuple[np.ndarray, np.ndarray] | None = None) -> PoseEstimate | None:
+        """The full pose, carrying ``relative`` (``_relative``'s position and covariance) when given."""
         pose, cov = body_pose_with_covariance(sim, roll, pitch, att_sigma, self.camera, yaw_observed, math.pi / math.sqrt(3), self.pad.disc_radius)
         if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
             return None
-        return PoseEstimate(timestamp, float(pose[0]), float(pose[1]), float(pose[2]), float(pose[3]) if yaw_observed else None, cov, methods, float(residual_px))
+        rel, rel_cov = relative if relative is not None else (None, None)
+        return PoseEstimate(timestamp, float(pose[0]), float(pose[1]), float(pose[2]), float(pose[3]) if yaw_observed else None, cov, methods, float(residual_px), rel, rel_cov)
 
     def _refine_points(self, gray: np.ndarray, hyp: Similarity, roll: float, pitch: float) -> tuple[np.ndarray, np.ndarray] | None:
         """Project the model's point features with a hypothesis, refine them in the image, keep those that agree.
