@@ -394,13 +394,19 @@ def tilt_sensitivity(sim: Similarity, pitch: float, pad_radius: float) -> np.nda
     """
     px, py = _rim_points(pad_radius)
     alpha, beta = sim.scale * math.cos(sim.yaw), sim.scale * math.sin(sim.yaw)
-    wx, wy = alpha * px + beta * py + sim.tx, -beta * px + alpha * py + sim.ty
+    tx, ty = float(sim.tx), float(sim.ty)
     denom = 8 * pad_radius**2
-    # Both axes at once, a row each (roll, pitch): the same arithmetic per element as one axis at a time.
-    ax, ay, az = np.array([[math.cos(pitch), 0.0], [0.0, 1.0], [-math.sin(pitch), 0.0]])[:, :, None]
-    dz = ax * wy - ay * wx  # d = a × (wx, wy, -1)
-    dwx = -ay - az * wy + wx * dz
-    dwy = az * wx + ax + wy * dz
+    # Eight points and two axes: Python floats, element by element the arithmetic numpy would do, at a fraction of
+    # the cost of a dozen ufunc calls on arrays this small. The sums and dot products below stay numpy's.
+    outline = list(zip(px.tolist(), py.tolist()))
+    wx = [alpha * x + beta * y + tx for x, y in outline]
+    wy = [-beta * x + alpha * y + ty for x, y in outline]
+    rows_x, rows_y = [], []
+    for ax, ay, az in ((math.cos(pitch), 0.0, -math.sin(pitch)), (0.0, 1.0, 0.0)):  # roll's axis Ry(pitch)·x̂, pitch's ŷ
+        dz = [ax * v - ay * u for u, v in zip(wx, wy)]  # d = a × (wx, wy, -1)
+        rows_x.append([-ay - az * v + u * d for u, v, d in zip(wx, wy, dz)])
+        rows_y.append([az * u + ax + v * d for u, v, d in zip(wx, wy, dz)])
+    dwx, dwy = np.array(rows_x), np.array(rows_y)
     # The means of both axes' rows at once: a row's sum is the one a row alone gets.
     mean_x, mean_y = (dwx.sum(axis=1) / len(px)).tolist(), (dwy.sum(axis=1) / len(px)).tolist()
     columns = []

@@ -4,7 +4,8 @@ The colour window must hold every pixel of the colour that matters (and
 tracing the disc's outline in it must find the frame's), the
 closed-form pose maths must match the general matrix forms, and the
 homography-mapped yaw correlation must match the per-point projection,
-and the small-sample statistics must be numpy's to the bit.
+and the small-sample statistics and the scalar form of the tilt terms must be
+numpy's to the bit.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import pytest
 from estimation.features import disc_contour
 from estimation.frames import body_to_pad, rot_z, wrap_angle
 from estimation.hsv import colour_window, segment, to_hsv
-from estimation.pose import Similarity, _solve3, body_pose, fit_circle, pose_jacobian
+from estimation.pose import Similarity, _solve3, body_pose, fit_circle, pose_jacobian, tilt_sensitivity
 from estimation.stats import mean, median, std
 from estimation.yaw import _grid_pixels, polar_grid
 
@@ -142,3 +143,29 @@ def test_disc_contour_traced_in_the_window_is_the_frames(seed):
         green[window] = inside
         whole, part = disc_contour(green, 20.0), disc_contour(green, 20.0, window)
         assert (whole is None and part is None) or np.array_equal(whole, part)
+
+
+def _tilt_sensitivity_one_axis_at_a_time(sim, pitch, pad_radius):
+    """tilt_sensitivity as numpy arrays, one tilt axis at a time (its first form)."""
+    angles = np.arange(8) * np.pi / 4
+    px, py = np.cos(angles) * pad_radius, np.sin(angles) * pad_radius
+    alpha, beta = sim.scale * math.cos(sim.yaw), sim.scale * math.sin(sim.yaw)
+    wx, wy = alpha * px + beta * py + sim.tx, -beta * px + alpha * py + sim.ty
+    out = np.zeros((4, 2))
+    for col, (ax, ay, az) in enumerate(((math.cos(pitch), 0.0, -math.sin(pitch)), (0.0, 1.0, 0.0))):
+        dz = ax * wy - ay * wx
+        dwx = -ay - az * wy + wx * dz
+        dwy = az * wx + ax + wy * dz
+        d_alpha = float(px @ dwx + py @ dwy) / (8 * pad_radius**2)
+        d_beta = float(py @ dwx - px @ dwy) / (8 * pad_radius**2)
+        out[:, col] = ((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, dwx.mean(), dwy.mean())
+    return out
+
+
+def test_tilt_sensitivity_is_its_array_form_to_the_bit():
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        yaw = float(rng.choice([0.0, math.pi / 4, rng.uniform(-4.0, 4.0)]))  # yaw 0: the relative position's
+        sim = Similarity(float(rng.uniform(0.05, 5.0)), yaw, *rng.normal(0.0, 0.5, 2), np.eye(4), 0.0)
+        pitch, radius = float(rng.normal(0.0, 0.2)), float(rng.choice([0.5, rng.uniform(0.1, 2.0)]))
+        assert np.array_equal(tilt_sensitivity(sim, pitch, radius), _tilt_sensitivity_one_axis_at_a_time(sim, pitch, radius))
