@@ -13,6 +13,7 @@ import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -1087,6 +1088,21 @@ def _fuse_yaw(sim: Similarity, yaw: float, sigma: float) -> Similarity:
 _CYCLIC_SHIFTS = np.array([np.roll(np.arange(4), shift) for shift in range(4)])
 
 
+@lru_cache(maxsize=8)
+def _inner_corner_model(pad: PadGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The model's half of every fit to four inner corners, the same for every frame (read-only): the corners ordered by
+    angle in their four cyclic assignments (shift, corner, xy), their centroid, the assignments about it, and its
+    spread (the sum of squares of one assignment)."""
+    model = pad.h_inner_corners
+    model = model[np.argsort(np.arctan2(model[:, 1], model[:, 0]))]
+    assigned = model[_CYCLIC_SHIFTS]
+    centroid = model.mean(axis=0)
+    about = assigned - centroid
+    for a in (assigned, centroid, about):
+        a.flags.writeable = False
+    return assigned, centroid, about, float((about[0] ** 2).sum())
+
+
 def _hypotheses_from_inner_corners(w: np.ndarray, pad: PadGeometry, hint: float | None) -> list[Similarity]:
     """The four inner corners (level plane) give the pose up to the H's half-turn symmetry; both, nearest the hint first."""
     if not np.isfinite(w).all():
@@ -1095,14 +1111,10 @@ def _hypotheses_from_inner_corners(w: np.ndarray, pad: PadGeometry, hint: float 
     # Order the corners by angle about their centre, then try the 4 cyclic assignments of the model.
     order = np.argsort(np.arctan2(w[:, 1] - centre[1], w[:, 0] - centre[0]))
     w = w[order]
-    model = pad.h_inner_corners
-    m_order = np.argsort(np.arctan2(model[:, 1], model[:, 0]))
-    model = model[m_order]
     # The closed-form similarity of every cyclic assignment at once: the centroids are shared by all four.
-    assigned = model[_CYCLIC_SHIFTS]  # (shift, corner, xy)
-    mc, wc = model.mean(axis=0), w.mean(axis=0)
-    p, q = assigned - mc, w - wc
-    denom = float((p[0] ** 2).sum())
+    assigned, mc, p, denom = _inner_corner_model(pad)
+    wc = w.mean(axis=0)
+    q = w - wc
     if denom <= 1e-18:
         return []
     alpha = (p[:, :, 0] * q[:, 0] + p[:, :, 1] * q[:, 1]).sum(axis=1) / denom
