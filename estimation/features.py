@@ -161,7 +161,7 @@ def disc_contour(green_mask: np.ndarray, min_area_px: float, window: tuple[slice
 def hull_mask(contour: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Filled convex hull of a contour: the pad region even when the H is cut by the image border."""
     mask = np.zeros(shape, np.uint8)
-    cv2.fillConvexPoly(mask, cv2.convexHull(contour.reshape(-1, 1, 2).astype(np.int32)), 255)
+    cv2.fillConvexPoly(mask, cv2.convexHull(contour.reshape(-1, 1, 2).astype(np.int32, copy=False)), 255)
     return mask
 
 

@@ -970,14 +970,15 @@ def _arc_bias_covariance(solve: np.ndarray, d: np.ndarray, bias: float) -> np.nd
     """
     angles = np.arctan2(d[:, 1], d[:, 0])
     ordered = np.sort(angles)
-    gaps = np.diff(np.concatenate((ordered, ordered[:1] + 2 * np.pi)))
+    closed = np.concatenate((ordered, ordered[:1] + 2 * np.pi))
+    gaps = closed[1:] - closed[:-1]
     start = ordered[(int(np.argmax(gaps)) + 1) % len(ordered)]  # the arc begins after its widest gap
     along = np.mod(angles - start, 2 * np.pi)
     u = 2.0 * along / max(float(along.max()), 1e-9) - 1.0
     cov = np.zeros((3, 3))
     for mode in (u, 1.5 * u**2 - 0.5):
         shift = solve @ (bias * mode)
-        cov += np.outer(shift, shift)
+        cov += shift[:, None] * shift[None, :]
     return cov
 
 
@@ -1008,7 +1009,7 @@ def _green_near(green: np.ndarray, params: np.ndarray, radius_m: float, camera: 
     step = max(1, int(math.ceil(math.sqrt((x1 - x0) * (y1 - y0) / 1500.0))))  # enough to see a tenth of it outside
     ys, xs = np.nonzero(green[y0:y1:step, x0:x1:step])
     points_w = to_level_plane(np.column_stack((xs * step + x0, ys * step + y0)).astype(np.float64), camera, roll, pitch)
-    points_w = points_w[np.isfinite(points_w).all(axis=1)]
+    # A ray that misses the pad (NaN) is never near: the comparison drops it.
     near = np.hypot(points_w[:, 0] - params[1], points_w[:, 1] - params[2]) <= 2.0 * params[0] * radius_m
     return points_w[near]
 
