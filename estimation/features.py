@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from estimation.ellipse import Ellipse
+from estimation.stats import mean
 
 
 # --------------------------------------------------------------------------- thesis §4.1.2
@@ -130,29 +131,44 @@ def greenness(image_bgr: np.ndarray) -> np.ndarray:
     return cv2.transform(image_bgr.astype(np.float32), np.array([[-0.5, 1.0, -0.5]], np.float32))
 
 
-def disc_contour(green_mask: np.ndarray, min_area_px: float) -> np.ndarray | None:
-    """Outer contour (N×2, int pixels) of the largest green blob, or None when there is none big enough."""
-    contours, _ = cv2.findContours(green_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+def outer_contours(mask: np.ndarray, window: tuple[slice, slice] | None = None, method: int = cv2.CHAIN_APPROX_NONE) -> tuple[np.ndarray, ...]:
+    """The outer contours of a binary mask, in frame coordinates.
+
+    ``window`` (rows, columns), when given, holds every pixel of the mask: the contours are traced there only (the
+    tracing costs with the size of the image it scans). OpenCV pads what it traces with empty pixels, so a blob cut
+    by the window's edge keeps the outline the whole frame gives it.
+    """
+    image, offset = mask, (0, 0)
+    if window is not None:
+        image, offset = mask[window], (window[1].start, window[0].start)
+    return cv2.findContours(image, cv2.RETR_EXTERNAL, method, offset=offset)[0]
+
+
+def disc_contour(green_mask: np.ndarray, min_area_px: float, window: tuple[slice, slice] | None = None) -> np.ndarray | None:
+    """Outer contour (N×2, int pixels) of the largest green blob, or None when there is none big enough.
+    ``window``: see :func:`outer_contours`."""
+    contours = outer_contours(green_mask, window)
     if not contours:
         return None
     big = [c for c in contours if cv2.contourArea(c) >= min_area_px]
     if not big:
         return None
     # Close above the pad the ring splits the green: the piece reaching out to the rim spans the widest hull.
-    best = max(big, key=lambda c: cv2.contourArea(cv2.convexHull(c)))
+    best = big[0] if len(big) == 1 else max(big, key=lambda c: cv2.contourArea(cv2.convexHull(c)))
     return best.reshape(-1, 2)
 
 
 def hull_mask(contour: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Filled convex hull of a contour: the pad region even when the H is cut by the image border."""
     mask = np.zeros(shape, np.uint8)
-    cv2.fillConvexPoly(mask, cv2.convexHull(contour.reshape(-1, 1, 2).astype(np.int32)), 255)
+    cv2.fillConvexPoly(mask, cv2.convexHull(contour.reshape(-1, 1, 2).astype(np.int32, copy=False)), 255)
     return mask
 
 
-def green_hull(green_mask: np.ndarray, min_area_px: float, share: float = 0.05) -> np.ndarray | None:
-    """Convex hull of all sizeable green pieces: close above the pad the H and ring cut the disc apart."""
-    contours, _ = cv2.findContours(green_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+def green_hull(green_mask: np.ndarray, min_area_px: float, share: float = 0.05, window: tuple[slice, slice] | None = None) -> np.ndarray | None:
+    """Convex hull of all sizeable green pieces: close above the pad the H and ring cut the disc apart.
+    ``window``: see :func:`outer_contours`."""
+    contours = outer_contours(green_mask, window, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
         return None
     areas = [cv2.contourArea(c) for c in contours]
@@ -177,14 +193,17 @@ def contour_normals(contour: np.ndarray, mask: np.ndarray, reach: int = 3) -> np
     the outward side is the one where ``mask`` is empty.
     """
     c = contour.astype(np.float64)
-    tangent = np.roll(c, -reach, axis=0) - np.roll(c, reach, axis=0)
+    k = reach % len(c)
+    # The point ``reach`` ahead minus the one ``reach`` behind, round the closed contour (np.roll's slicing, without
+    # its overhead: ~40 µs on a rim's 2000 points).
+    tangent = np.concatenate((c[k:], c[:k])) - np.concatenate((c[len(c) - k:], c[: len(c) - k]))
     normal = np.column_stack((tangent[:, 1], -tangent[:, 0]))
     normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-12)[:, None]
     h, w = mask.shape
     probe = np.rint(c + 2.5 * normal).astype(int)
     inside = mask[np.clip(probe[:, 1], 0, h - 1), np.clip(probe[:, 0], 0, w - 1)] > 0
     # One orientation for the whole contour (majority vote), robust to single noisy points.
-    if inside.mean() > 0.5:
+    if mean(inside) > 0.5:
         normal = -normal
     return normal
 
@@ -239,8 +258,11 @@ def refine_edge_points(
         again = refine_edge_points(scalar, first.points, normals[first.kept], half_length_px, step_px, min_contrast, True, 1, ramp)
         return EdgeProfile(again.points, again.contrast, first.kept[again.kept] if kept else None, again.ramp_px)
     offsets = np.arange(-half_length_px, half_length_px + 1e-9, step_px)
-    xs = (points[:, 0:1] + normals[:, 0:1] * offsets[None, :]).astype(np.float32)
-    ys = (points[:, 1:2] + normals[:, 1:2] * offsets[None, :]).astype(np.float32)
+    # Sample positions computed in float64 and rounded once to the float32 maps, without a float64 temporary.
+    xs = np.empty((len(points), len(offsets)), np.float32)
+    ys = np.empty_like(xs)
+    np.add(points[:, 0:1], normals[:, 0:1] * offsets, out=xs, casting="same_kind")
+    np.add(points[:, 1:2], normals[:, 1:2] * offsets, out=ys, casting="same_kind")
     prof = cv2.remap(scalar, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
     inside = 0.5 * (prof[:, 0] + prof[:, 1])  # the mean of two samples, without np.mean's overhead
     outside = 0.5 * (prof[:, -2] + prof[:, -1])
@@ -259,14 +281,15 @@ def _first_drop_below(prof: np.ndarray, level: np.ndarray, offsets: np.ndarray, 
     """Per profile, the offset (linearly interpolated) where it first drops from above ``level`` to below it, and how
     many times it does."""
     above = prof > level[:, None]
-    change = above[:, :-1] & ~above[:, 1:]
+    change = above[:, :-1] > above[:, 1:]
+    n_changes = change.view(np.uint8) @ np.ones(change.shape[1], np.uint8)  # a row's count: a third of a bool sum's cost
     idx = np.argmax(change, axis=1)
     rows = np.arange(len(prof))
     p0 = prof[rows, idx]
-    p1 = prof[rows, np.minimum(idx + 1, len(offsets) - 1)]
+    p1 = prof[rows, idx + 1]  # idx indexes the len - 1 steps: idx + 1 is a sample
     with np.errstate(divide="ignore", invalid="ignore"):
         frac = (p0 - level) / (p0 - p1)
-    return offsets[idx] + np.clip(frac, 0.0, 1.0) * step_px, change.sum(axis=1)
+    return offsets[idx] + np.minimum(np.maximum(frac, 0.0), 1.0) * step_px, n_changes
 
 
 def ellipse_normals(ellipse: Ellipse, points: np.ndarray) -> np.ndarray:
@@ -298,10 +321,12 @@ def h_polygon(
     epsilon_frac: float,
     window_px: int,
     within: np.ndarray | None = None,
+    window: tuple[slice, slice] | None = None,
 ) -> HPolygon | None:
-    """Find the H as the largest white blob (inside ``within`` if given) and classify its polygon's vertices."""
+    """Find the H as the largest white blob (inside ``within`` if given) and classify its polygon's vertices.
+    ``window``: see :func:`outer_contours`."""
     mask = white_mask if within is None else cv2.bitwise_and(white_mask, within)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    contours = outer_contours(mask, window)
     if not contours:
         return None
     best = max(contours, key=cv2.contourArea)
@@ -309,7 +334,7 @@ def h_polygon(
     if area < min_area_px:
         return None
     perimeter = cv2.arcLength(best, True)
-    poly = cv2.approxPolyDP(best, float(np.clip(epsilon_frac * perimeter, 1.0, 3.0)), True).reshape(-1, 2).astype(np.float64)
+    poly = cv2.approxPolyDP(best, min(max(epsilon_frac * perimeter, 1.0), 3.0), True).reshape(-1, 2).astype(np.float64)
     h, w = mask.shape
     moments = cv2.moments(best)
     centroid = (moments["m10"] / moments["m00"], moments["m01"] / moments["m00"]) if moments["m00"] else tuple(poly.mean(axis=0))

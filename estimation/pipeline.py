@@ -13,6 +13,7 @@ import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -52,6 +53,7 @@ from estimation.pose import (
     solve_similarity,
     to_level_plane,
 )
+from estimation.stats import mean, median
 from estimation.vision_settings import DefaultVisionSettings, ThesisVisionSettings, VisionSettings
 from estimation.vision_types import METHOD_NAMES, Features, PoseEstimate, VisionResult
 from estimation.yaw import YawMeasurement, correlate_yaw
@@ -233,31 +235,33 @@ class DefaultPipeline:
         window = colour_window(image_bgr, second_look, _WINDOW_MARGIN_PX, _WINDOW_STEP_PX)
         if window is None:
             return self._nothing("no green disc in view")
-        hsv = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2HSV)
+        hsv = cv2.cvtColor(image_bgr[window], cv2.COLOR_BGR2HSV)  # the window's own: no colour is looked for beyond it
         gray = _convert_in_window(image_bgr, window, cv2.COLOR_BGR2GRAY)
         disc = None
         first_green = None
         for colour in looks:
-            green = _segment_in_window(hsv, window, colour)
+            green = _segment_in_window(hsv, window, gray.shape, colour)
             if first_green is None:
                 first_green = green
-            disc = self._find_disc(image_bgr, gray, green, roll, pitch, window if normalised.noisy else None)
+            disc = self._find_disc(image_bgr, gray, green, roll, pitch, window if normalised.noisy else None, window)
             if disc is not None:
                 break
         region = disc.region if disc is not None else None
         if region is None:
             # Close above the pad the disc edge may be out of view: the H alone can still be used.
-            region = green_hull(first_green, prm.min_disc_area_px)
+            region = green_hull(first_green, prm.min_disc_area_px, window=window)
         if region is None:
             return self._nothing("no green disc in view")
         rim_bias_px = disc.edge_bias_px * bias_gain if disc is not None else bias_px
-        # Everything after the green mask only looks inside the pad's region of the frame.
-        rx, ry, rw, rh = cv2.boundingRect(region)
+        # Everything after the green mask only looks inside the pad's region of the frame (itself inside the window).
+        rx, ry, rw, rh = cv2.boundingRect(region[window])
+        rx, ry = rx + window[1].start, ry + window[0].start
         roi = (slice(ry, ry + rh), slice(rx, rx + rw))
         white = np.zeros_like(region)
         orange = np.zeros_like(region)
-        white[roi] = cv2.bitwise_and(segment(hsv[roi], white_box), region[roi])
-        orange[roi] = cv2.bitwise_and(segment(hsv[roi], orange_box), region[roi])
+        roi_hsv = hsv[ry - window[0].start : ry - window[0].start + rh, rx - window[1].start : rx - window[1].start + rw]
+        white[roi] = cv2.bitwise_and(segment(roi_hsv, white_box), region[roi])
+        orange[roi] = cv2.bitwise_and(segment(roi_hsv, orange_box), region[roi])
 
         per_method: dict[str, PoseEstimate | None] = {name: None for name in METHOD_NAMES}
         circle_sim: Similarity | None = None
@@ -266,7 +270,7 @@ class DefaultPipeline:
         weak_hint = None  # a noisy frame's correlation too weak to be a yaw: it only says where to look for the H's corners
         if disc is not None:
             circle_sim = self._circle_similarity(disc)
-            if disc.radius_px >= prm.yaw_min_disc_radius_px and (orange.any() or white.any()):
+            if disc.radius_px >= prm.yaw_min_disc_radius_px and (orange[roi].any() or white[roi].any()):  # nothing outside roi
                 evidence_o, evidence_w = _evidence(gray, roi)
                 correlated = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins, prm.yaw_mismatch_exponent, prm.yaw_correlation_sigma_scale)
                 yaw_meas = self._resolve_half_turn(correlated, timestamp)
@@ -290,7 +294,7 @@ class DefaultPipeline:
         def hypotheses():
             if disc_hyp is not None:
                 yield disc_hyp, "disc"
-            polygon = h_polygon(white, gray, 12.0, 0.015, 0) if white.any() else None
+            polygon = h_polygon(white, gray, 12.0, 0.015, 0, window=roi) if white[roi].any() else None
             hint = yaw_meas.yaw if yaw_meas is not None else (self._last.yaw if self._last is not None and self._last.yaw is not None else None)
             if polygon is not None and 4 <= len(polygon.inner) <= 6:
                 inner_w = to_level_plane(polygon.inner, self.camera, roll, pitch)
@@ -385,7 +389,7 @@ class DefaultPipeline:
             # H's half-size (8.7 m for 4.6 m, 13σ) once passed every other check.
             return self._nothing(f"dim frame: rim of {len(disc.edge_px)} points", per_method)
         # Agreement before trust: the whole pad model must be where the pose puts it.
-        contrast = part_contrast(gray, fused_sim, roll, pitch, self.camera, self._pad_samples, yaw_observed, image_bgr[:, :, 0], image_bgr[:, :, 2])
+        contrast = part_contrast(gray, fused_sim, roll, pitch, self.camera, self._pad_samples, yaw_observed, image_bgr)
         why = model_disagrees(contrast, prm.agreement_min_contrast, with_h=yaw_observed)
         if why is not None:
             return self._nothing(why, per_method)
@@ -422,14 +426,15 @@ class DefaultPipeline:
             # covariance (4 mm across a σ of 1.4 m, 0.4 m off at 0.68 m under glare) would mislead the filter.
             return self._nothing(f"height σ {sigma_z:.2f} m is {sigma_z / estimate.z:.0%} of {estimate.z:.2f} m: too little rim to size the pad", per_method)
         if circle_sim is not None:
+            rim_relative = self._relative(circle_sim, roll, pitch, att_sigma)  # the rim's and the arrow's: same but for the yaw
             rim = circle_sim if half_turn is None else Similarity(circle_sim.scale, fused_sim.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, math.sqrt(max(fused_sim.covariance[1, 1], 0.0))), circle_sim.rms)
-            rim_estimate = self._report(rim, roll, pitch, att_sigma, half_turn is not None, half_turn is not None, timestamp, ("ellipse",), disc.rms_px)
+            rim_estimate = self._report(rim, roll, pitch, att_sigma, half_turn is not None, half_turn is not None, timestamp, ("ellipse",), disc.rms_px, rim_relative)
             # The rim placed with the frame's yaw when there is one; the rim itself never shows a yaw.
             per_method["ellipse"] = None if rim_estimate is None else dataclasses.replace(rim_estimate, yaw=None)
             if half_turn == "arrow" and yaw_meas is not None:
                 arrow_yaw = _nearest_half_turn(yaw_meas.yaw, fused_sim.yaw)
                 with_yaw = Similarity(circle_sim.scale, arrow_yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, yaw_meas.sigma), circle_sim.rms)
-                per_method["arrow"] = self._report(with_yaw, roll, pitch, att_sigma, True, True, timestamp, ("arrow",), disc.rms_px)
+                per_method["arrow"] = self._report(with_yaw, roll, pitch, att_sigma, True, True, timestamp, ("arrow",), disc.rms_px, rim_relative)
         if corner_sim is not None:
             # The H's corners alone leave the half-turn open: they take the frame's decision, or report both.
             aligned = corner_sim if abs(wrap_angle(corner_sim.yaw - fused_sim.yaw)) < math.pi / 2 else half_turned(corner_sim)
@@ -540,15 +545,19 @@ class DefaultPipeline:
             return last.yaw
         return None
 
-    def _report(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, half_turn_known: bool, timestamp: float, methods: tuple[str, ...], residual_px: float) -> PoseEstimate | None:
-        """The estimate of the kind the frame supports: full pose, both half-turns (ambiguous), or relative only."""
-        relative = self._relative(sim, roll, pitch, att_sigma)
+    def _report(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, half_turn_known: bool, timestamp: float, methods: tuple[str, ...], residual_px: float, relative: tuple[np.ndarray, np.ndarray] | None = None) -> PoseEstimate | None:
+        """The estimate of the kind the frame supports: full pose, both half-turns (ambiguous), or relative only.
+
+        ``relative``: ``_relative(sim)`` when the caller has it already (the rim's reports differ only in the yaw,
+        which it does not see); computed here otherwise.
+        """
+        if relative is None:
+            relative = self._relative(sim, roll, pitch, att_sigma)
         if relative is None:
             return None
         rel, rel_cov = relative
         if yaw_observed and half_turn_known:
-            full = self._estimate(sim, roll, pitch, att_sigma, True, timestamp, methods, residual_px)
-            return None if full is None else dataclasses.replace(full, relative_position_body=rel, relative_covariance=rel_cov)
+            return self._estimate(sim, roll, pitch, att_sigma, True, timestamp, methods, residual_px, relative)
         cov = np.zeros((4, 4))
         cov[:3, :3] = rel_cov
         if not yaw_observed:
@@ -596,15 +605,15 @@ class DefaultPipeline:
     def _nothing(self, why: str, per_method: dict | None = None) -> VisionResult:
         return VisionResult(None, per_method or {name: None for name in METHOD_NAMES}, Features(), self.name, None, why)
 
-    def _find_disc(self, image_bgr: np.ndarray, gray: np.ndarray, green: np.ndarray, roll: float, pitch: float, noisy_window: tuple[slice, slice] | None = None) -> _Disc | None:
+    def _find_disc(self, image_bgr: np.ndarray, gray: np.ndarray, green: np.ndarray, roll: float, pitch: float, noisy_window: tuple[slice, slice] | None = None, window: tuple[slice, slice] | None = None) -> _Disc | None:
         """The green disc's rim and circle, or None. ``noisy_window``: a noisy (brightened) frame's colour window,
-        where ``gray`` is valid; None for any other frame."""
+        where ``gray`` is valid; None for any other frame. ``window``: the colour window, which holds all of ``green``."""
         prm = self.params
         noisy = noisy_window is not None
         # Amplified noise scatters a dim frame's rim points wider: the fit's limits open with it.
         outlier_px, max_rms_px = (prm.dim_noisy_edge_outlier_px, prm.dim_noisy_max_rim_rms_px) if noisy else (prm.edge_outlier_px, _MAX_RIM_RMS_PX)
         refit_contrast = prm.dim_noisy_luma_refit_min_contrast_dn if noisy else prm.luma_refit_min_contrast_dn
-        contour = disc_contour(green, prm.min_disc_area_px)
+        contour = disc_contour(green, prm.min_disc_area_px, window)
         if contour is None:
             return None
         h, w = green.shape
@@ -639,7 +648,7 @@ class DefaultPipeline:
         if fit is None:
             return None
         params, res, edge_px, edge_w = fit
-        rms_px = float(np.sqrt(np.mean(res**2))) * self.focal
+        rms_px = math.sqrt(mean(res**2)) * self.focal
         # The H.264 stream carries colour at half resolution, so the rim's size is read again from the
         # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
         # the colour edge, which the deck's brightness texture cannot pull sideways.
@@ -687,7 +696,7 @@ class DefaultPipeline:
                 limit = final_limit
                 if k < 3:  # robust passes at 3, 2, 1 × the residuals' spread: a straight rope edge along part of the
                     # outline pulls the first fit off the arc, and one cut from 3σ to the final limit lost the rim
-                    limit = max(limit, (3.0 - k) * 1.4826 * float(np.median(np.abs(res - np.median(res)))))
+                    limit = max(limit, (3.0 - k) * 1.4826 * median(np.abs(res - median(res))))
                 inl = np.abs(res) < limit
                 if inl.sum() < max(12, 0.5 * found):
                     return None  # most of the outline is not one circle: not a disc
@@ -796,16 +805,17 @@ class DefaultPipeline:
         except np.linalg.LinAlgError:
             c3 = np.eye(3)
         cov = np.zeros((4, 4))
-        idx = [0, 2, 3]
-        cov[np.ix_(idx, idx)] = c3
+        cov[_SCALE_AND_CENTRE] = c3
         cov[1, 1] = (math.pi**2) / 3  # the rim says nothing about the yaw
         return Similarity(float(s), 0.0, float(tx), float(ty), cov, disc.rms_px / self.params.edge_sigma_px)
 
-    def _estimate(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, timestamp: float, methods: tuple[str, ...], residual_px: float) -> PoseEstimate | None:
+    def _estimate(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, timestamp: float, methods: tuple[str, ...], residual_px: float, relative: tuple[np.ndarray, np.ndarray] | None = None) -> PoseEstimate | None:
+        """The full pose, carrying ``relative`` (``_relative``'s position and covariance) when given."""
         pose, cov = body_pose_with_covariance(sim, roll, pitch, att_sigma, self.camera, yaw_observed, math.pi / math.sqrt(3), self.pad.disc_radius)
         if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
             return None
-        return PoseEstimate(timestamp, float(pose[0]), float(pose[1]), float(pose[2]), float(pose[3]) if yaw_observed else None, cov, methods, float(residual_px))
+        rel, rel_cov = relative if relative is not None else (None, None)
+        return PoseEstimate(timestamp, float(pose[0]), float(pose[1]), float(pose[2]), float(pose[3]) if yaw_observed else None, cov, methods, float(residual_px), rel, rel_cov)
 
     def _refine_points(self, gray: np.ndarray, hyp: Similarity, roll: float, pitch: float) -> tuple[np.ndarray, np.ndarray] | None:
         """Project the model's point features with a hypothesis, refine them in the image, keep those that agree.
@@ -920,6 +930,7 @@ _MAX_RIM_RMS_PX = 1.0  # a daylight rim fit's largest rms residual (a dim frame'
 _WHITE_MIN_DN = 170.0  # darkest channel of the H's white in daylight (the deck is 100–140)
 _WHITE_OVER_DECK_DN = 25.0  # in an over-exposed frame, white is at least this much above the deck's level...
 _WHITE_MAX_DN = 240.0  # ...and never above this: the H saturates
+_SCALE_AND_CENTRE = np.ix_([0, 2, 3], [0, 2, 3])  # the rim's (s, tx, ty) within a similarity's (s, yaw, tx, ty)
 
 
 def _convert_in_window(image_bgr: np.ndarray, window: tuple[slice, slice], code: int) -> np.ndarray:
@@ -934,10 +945,11 @@ def _convert_in_window(image_bgr: np.ndarray, window: tuple[slice, slice], code:
     return out
 
 
-def _segment_in_window(hsv: np.ndarray, window: tuple[slice, slice], colour: HsvRange) -> np.ndarray:
-    """Full-frame mask of ``colour``, thresholded inside ``window`` only (nothing of it lies outside)."""
-    mask = np.zeros(hsv.shape[:2], np.uint8)
-    mask[window] = segment(hsv[window], colour)
+def _segment_in_window(window_hsv: np.ndarray, window: tuple[slice, slice], shape: tuple[int, int], colour: HsvRange) -> np.ndarray:
+    """Full-frame mask (``shape``) of ``colour``, thresholded inside ``window`` only, whose HSV is ``window_hsv``
+    (nothing of it lies outside)."""
+    mask = np.zeros(shape, np.uint8)
+    mask[window] = segment(window_hsv, colour)
     return mask
 
 
@@ -967,7 +979,7 @@ def _white_above(image_bgr: np.ndarray, green: np.ndarray) -> float:
     not_green = image_bgr[::step, ::step].min(axis=2)[green[::step, ::step] == 0]
     if not_green.size == 0:
         return _WHITE_MIN_DN
-    return min(max(_WHITE_MIN_DN, float(np.median(not_green)) + _WHITE_OVER_DECK_DN), _WHITE_MAX_DN)
+    return min(max(_WHITE_MIN_DN, median(not_green) + _WHITE_OVER_DECK_DN), _WHITE_MAX_DN)
 
 
 def _arc_bias_covariance(solve: np.ndarray, d: np.ndarray, bias: float) -> np.ndarray:
@@ -981,14 +993,15 @@ def _arc_bias_covariance(solve: np.ndarray, d: np.ndarray, bias: float) -> np.nd
     """
     angles = np.arctan2(d[:, 1], d[:, 0])
     ordered = np.sort(angles)
-    gaps = np.diff(np.concatenate((ordered, ordered[:1] + 2 * np.pi)))
+    closed = np.concatenate((ordered, ordered[:1] + 2 * np.pi))
+    gaps = closed[1:] - closed[:-1]
     start = ordered[(int(np.argmax(gaps)) + 1) % len(ordered)]  # the arc begins after its widest gap
     along = np.mod(angles - start, 2 * np.pi)
     u = 2.0 * along / max(float(along.max()), 1e-9) - 1.0
     cov = np.zeros((3, 3))
     for mode in (u, 1.5 * u**2 - 0.5):
         shift = solve @ (bias * mode)
-        cov += np.outer(shift, shift)
+        cov += shift[:, None] * shift[None, :]
     return cov
 
 
@@ -1002,7 +1015,7 @@ def border_inside(border_w: np.ndarray, params: np.ndarray, radius_m: float, tol
     if len(border_w) == 0:
         return 1.0
     distance = np.hypot(border_w[:, 0] - params[1], border_w[:, 1] - params[2])
-    return float(np.mean(distance <= params[0] * radius_m + tolerance_m))
+    return mean(distance <= params[0] * radius_m + tolerance_m)
 
 
 def _green_near(green: np.ndarray, params: np.ndarray, radius_m: float, camera: CameraModel, roll: float, pitch: float) -> np.ndarray:
@@ -1019,7 +1032,7 @@ def _green_near(green: np.ndarray, params: np.ndarray, radius_m: float, camera: 
     step = max(1, int(math.ceil(math.sqrt((x1 - x0) * (y1 - y0) / 1500.0))))  # enough to see a tenth of it outside
     ys, xs = np.nonzero(green[y0:y1:step, x0:x1:step])
     points_w = to_level_plane(np.column_stack((xs * step + x0, ys * step + y0)).astype(np.float64), camera, roll, pitch)
-    points_w = points_w[np.isfinite(points_w).all(axis=1)]
+    # A ray that misses the pad (NaN) is never near: the comparison drops it.
     near = np.hypot(points_w[:, 0] - params[1], points_w[:, 1] - params[2]) <= 2.0 * params[0] * radius_m
     return points_w[near]
 
@@ -1054,7 +1067,7 @@ def _consistent(matched: tuple[np.ndarray, np.ndarray], sigma_limit: float) -> b
         sim = similarity_from_points(model, w)
     except PoseSolveError:
         return False
-    rms = float(np.sqrt(np.mean(np.sum((sim.apply(model) - w) ** 2, axis=1))))
+    rms = math.sqrt(mean(np.sum((sim.apply(model) - w) ** 2, axis=1)))
     return rms < sigma_limit
 
 
@@ -1099,6 +1112,21 @@ def _fuse_yaw(sim: Similarity, yaw: float, sigma: float) -> Similarity:
 _CYCLIC_SHIFTS = np.array([np.roll(np.arange(4), shift) for shift in range(4)])
 
 
+@lru_cache(maxsize=8)
+def _inner_corner_model(pad: PadGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The model's half of every fit to four inner corners, the same for every frame (read-only): the corners ordered by
+    angle in their four cyclic assignments (shift, corner, xy), their centroid, the assignments about it, and its
+    spread (the sum of squares of one assignment)."""
+    model = pad.h_inner_corners
+    model = model[np.argsort(np.arctan2(model[:, 1], model[:, 0]))]
+    assigned = model[_CYCLIC_SHIFTS]
+    centroid = model.mean(axis=0)
+    about = assigned - centroid
+    for a in (assigned, centroid, about):
+        a.flags.writeable = False
+    return assigned, centroid, about, float((about[0] ** 2).sum())
+
+
 def _hypotheses_from_inner_corners(w: np.ndarray, pad: PadGeometry, hint: float | None) -> list[Similarity]:
     """The four inner corners (level plane) give the pose up to the H's half-turn symmetry; both, nearest the hint first."""
     if not np.isfinite(w).all():
@@ -1107,14 +1135,10 @@ def _hypotheses_from_inner_corners(w: np.ndarray, pad: PadGeometry, hint: float 
     # Order the corners by angle about their centre, then try the 4 cyclic assignments of the model.
     order = np.argsort(np.arctan2(w[:, 1] - centre[1], w[:, 0] - centre[0]))
     w = w[order]
-    model = pad.h_inner_corners
-    m_order = np.argsort(np.arctan2(model[:, 1], model[:, 0]))
-    model = model[m_order]
     # The closed-form similarity of every cyclic assignment at once: the centroids are shared by all four.
-    assigned = model[_CYCLIC_SHIFTS]  # (shift, corner, xy)
-    mc, wc = model.mean(axis=0), w.mean(axis=0)
-    p, q = assigned - mc, w - wc
-    denom = float((p[0] ** 2).sum())
+    assigned, mc, p, denom = _inner_corner_model(pad)
+    wc = w.mean(axis=0)
+    q = w - wc
     if denom <= 1e-18:
         return []
     alpha = (p[:, :, 0] * q[:, 0] + p[:, :, 1] * q[:, 1]).sum(axis=1) / denom

@@ -328,16 +328,16 @@ def body_pose(
 
 
 @lru_cache(maxsize=16)
-def _attitude_terms(roll: float, pitch: float, camera: CameraModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The camera lever arm turned by the tilt, and its derivatives by roll and pitch (one frame's constants)."""
+def _attitude_terms(roll: float, pitch: float, camera: CameraModel) -> tuple[tuple[float, float, float], ...]:
+    """The camera lever arm turned by the tilt, and its derivatives by roll and pitch (one frame's constants).
+
+    As Python floats: their users do scalar arithmetic with them, which numpy scalars make several times slower.
+    """
     off = camera.offset_vector
     ry, rx = rot_y(pitch), rot_x(roll)
     dx = np.array([[0.0, 0.0, 0.0], [0.0, -math.sin(roll), -math.cos(roll)], [0.0, math.cos(roll), -math.sin(roll)]])
     dy = np.array([[-math.sin(pitch), 0.0, math.cos(pitch)], [0.0, 0.0, 0.0], [-math.cos(pitch), 0.0, -math.sin(pitch)]])
-    terms = (ry @ rx @ off, ry @ dx @ off, dy @ rx @ off)
-    for t in terms:
-        t.flags.writeable = False
-    return terms
+    return tuple(tuple(t.tolist()) for t in (ry @ rx @ off, ry @ dx @ off, dy @ rx @ off))
 
 
 def body_pose_with_covariance(
@@ -374,6 +374,15 @@ def body_pose_with_covariance(
 _RIM_DIRECTIONS = np.column_stack((np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)))
 
 
+@lru_cache(maxsize=16)
+def _rim_points(pad_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """x and y of the eight outline points :func:`tilt_sensitivity` refits on (read-only; one pad asks for them often)."""
+    points = (_RIM_DIRECTIONS[:, 0] * pad_radius, _RIM_DIRECTIONS[:, 1] * pad_radius)
+    for p in points:
+        p.flags.writeable = False
+    return points
+
+
 def tilt_sensitivity(sim: Similarity, pitch: float, pad_radius: float) -> np.ndarray:
     """∂(s, yaw, tx, ty) / ∂(roll, pitch): how the level-plane similarity moves when the tilt used to level the
     pixels is off, refitted on the pad's outline (radius ``pad_radius``).
@@ -383,19 +392,29 @@ def tilt_sensitivity(sim: Similarity, pitch: float, pad_radius: float) -> np.nda
     similarity is linear in the points it is fitted to. Neither the roll nor the camera enters: the rays are already
     in Y.
     """
-    px, py = _RIM_DIRECTIONS[:, 0] * pad_radius, _RIM_DIRECTIONS[:, 1] * pad_radius
+    px, py = _rim_points(pad_radius)
     alpha, beta = sim.scale * math.cos(sim.yaw), sim.scale * math.sin(sim.yaw)
-    wx, wy = alpha * px + beta * py + sim.tx, -beta * px + alpha * py + sim.ty
+    tx, ty = float(sim.tx), float(sim.ty)
     denom = 8 * pad_radius**2
-    out = np.zeros((4, 2))
-    for col, (ax, ay, az) in enumerate(((math.cos(pitch), 0.0, -math.sin(pitch)), (0.0, 1.0, 0.0))):
-        dz = ax * wy - ay * wx  # d = a × (wx, wy, -1)
-        dwx = -ay - az * wy + wx * dz
-        dwy = az * wx + ax + wy * dz
-        d_alpha = float(px @ dwx + py @ dwy) / denom
-        d_beta = float(py @ dwx - px @ dwy) / denom
-        out[:, col] = ((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, dwx.mean(), dwy.mean())
-    return out
+    # Eight points and two axes: Python floats, element by element the arithmetic numpy would do, at a fraction of
+    # the cost of a dozen ufunc calls on arrays this small. The sums and dot products below stay numpy's.
+    outline = list(zip(px.tolist(), py.tolist()))
+    wx = [alpha * x + beta * y + tx for x, y in outline]
+    wy = [-beta * x + alpha * y + ty for x, y in outline]
+    rows_x, rows_y = [], []
+    for ax, ay, az in ((math.cos(pitch), 0.0, -math.sin(pitch)), (0.0, 1.0, 0.0)):  # roll's axis Ry(pitch)·x̂, pitch's ŷ
+        dz = [ax * v - ay * u for u, v in zip(wx, wy)]  # d = a × (wx, wy, -1)
+        rows_x.append([-ay - az * v + u * d for u, v, d in zip(wx, wy, dz)])
+        rows_y.append([az * u + ax + v * d for u, v, d in zip(wx, wy, dz)])
+    dwx, dwy = np.array(rows_x), np.array(rows_y)
+    # The means of both axes' rows at once: a row's sum is the one a row alone gets.
+    mean_x, mean_y = (dwx.sum(axis=1) / len(px)).tolist(), (dwy.sum(axis=1) / len(px)).tolist()
+    columns = []
+    for row_x, row_y, shift_x, shift_y in zip(dwx, dwy, mean_x, mean_y):
+        d_alpha = (float(px @ row_x) + float(py @ row_y)) / denom
+        d_beta = (float(py @ row_x) - float(px @ row_y)) / denom
+        columns.append(((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, shift_x, shift_y))
+    return np.array(list(zip(*columns)))
 
 
 def pose_jacobian(sim: Similarity, roll: float, pitch: float, camera: CameraModel) -> np.ndarray:

@@ -192,7 +192,7 @@ def correlate_yaw(
     """
     f = 0.5 * (camera.fx + camera.fy)
     footprint = 1.0 / (scale * f)  # metres of pad per pixel
-    radial_step = float(np.clip(footprint / 2, 0.008, 0.032))
+    radial_step = min(max(footprint / 2, 0.008), 0.032)  # np.clip costs ~6 µs on a scalar
     radial_step = float(2.0 ** round(math.log2(radial_step / 0.008))) * 0.008  # few cached grids
     # Blur the template like one pixel blurs the pad (quantised in half-octaves so templates are cached).
     blur = 0.5 * float(2.0 ** (round(2 * math.log2(max(footprint, 1e-4))) / 2))
@@ -210,14 +210,14 @@ def correlate_yaw(
         obs_w = cv2.remap(white_image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
     zones = _zone_templates(pad, bins, radial_step, blur)
     all_visible = bool(inside.all())
-    visible = inside.astype(np.float64)
+    visible = None if all_visible else inside.astype(np.float64)  # weights for the partly seen case only
     score = np.zeros(bins)
     total = 0.0
     arrow_used = False
     for obs, zone, rows in ((obs_o, zones[0], grid.arrow_rows), (obs_w, zones[1], ~grid.arrow_rows)):
         if all_visible:
-            o = obs[rows]
-            o = o - o.mean(axis=1, keepdims=True)
+            o = obs[rows]  # a copy: zero-meaned in place
+            o -= o.mean(axis=1, keepdims=True)
             norm = math.sqrt(float((o**2).sum()) * zone.energy)
         else:
             vis = visible[rows]
@@ -234,7 +234,8 @@ def correlate_yaw(
                 norm = np.sqrt(np.maximum(energy, 1e-12) * float((o**2).sum()))
         if np.all(np.asarray(norm) <= 1e-9):
             continue
-        spec = np.conj(np.fft.rfft(o, axis=1)) * zone.spectrum
+        spec = np.fft.rfft(o, axis=1)
+        spec = np.multiply(np.conjugate(spec, out=spec), zone.spectrum, out=spec)  # in place: no spectrum-sized temporaries
         score += np.fft.irfft(spec.sum(axis=0), n=bins) / norm
         total += 1.0
         arrow_used = arrow_used or zone is zones[0]
@@ -246,7 +247,7 @@ def correlate_yaw(
     curvature = left - 2 * mid + right
     delta = 0.5 * (left - right) / curvature if curvature < 0 else 0.0
     step = 2 * math.pi / bins
-    yaw = (k + float(np.clip(delta, -0.5, 0.5))) * step
+    yaw = (k + float(min(max(delta, -0.5), 0.5))) * step
     opposite = (k + bins // 2) % bins
     window = [(opposite + d) % bins for d in range(-bins // 36, bins // 36 + 1)]
     margin = float(mid - score[window].max())

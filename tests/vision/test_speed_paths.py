@@ -1,19 +1,27 @@
 """The shortcuts that make the default pipeline fast must not change what it sees.
 
-The colour window must hold every pixel of the colour that matters, the
+The colour window must hold every pixel of the colour that matters (and
+tracing the disc's outline in it must find the frame's), the
 closed-form pose maths must match the general matrix forms, and the
-homography-mapped yaw correlation must match the per-point projection.
+homography-mapped yaw correlation must match the per-point projection,
+and the small-sample statistics and the scalar form of the tilt terms must be
+numpy's to the bit.
 """
 
 from __future__ import annotations
+
+import math
+import warnings
 
 import cv2
 import numpy as np
 import pytest
 
+from estimation.features import disc_contour
 from estimation.frames import body_to_pad, rot_z, wrap_angle
 from estimation.hsv import colour_window, segment, to_hsv
-from estimation.pose import Similarity, _solve3, body_pose, fit_circle, pose_jacobian
+from estimation.pose import Similarity, _solve3, body_pose, fit_circle, pose_jacobian, tilt_sensitivity
+from estimation.stats import mean, median, std
 from estimation.yaw import _grid_pixels, polar_grid
 
 
@@ -98,3 +106,66 @@ def test_homography_grid_matches_per_point_projection(settings, camera):
         w = np.column_stack((scale * px.ravel() + tx, scale * py.ravel() + ty))
         pix = from_level_plane(w, camera, roll, pitch)
         assert np.allclose(mx.ravel(), pix[:, 0], atol=1e-3) and np.allclose(my.ravel(), pix[:, 1], atol=1e-3)
+
+
+def _same(a: float, b: float) -> bool:
+    """Equal to the bit: NaN to NaN, and -0.0 apart from 0.0."""
+    return (math.isnan(a) and math.isnan(b)) or (a == b and math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
+def test_small_sample_statistics_are_numpys_to_the_bit():
+    rng = np.random.default_rng(6)
+    samples = [np.zeros(0), np.array([-0.0]), np.array([-0.0, -0.0]), np.array([1.0, np.nan, 2.0]), np.array([5e-324, -5e-324])]
+    for n in list(range(1, 40)) + [255, 256, 3001]:
+        samples += [rng.normal(0.0, 50.0, n), np.round(rng.normal(0.0, 3.0, n)) * rng.choice([-1.0, 1.0], n), rng.integers(0, 256, n).astype(np.uint8)]
+    for values in samples:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # numpy warns for an empty sample
+            assert _same(median(values), float(np.median(values))), values
+            if values.dtype == np.float64:
+                assert _same(mean(values), float(np.mean(values))), values
+                assert _same(std(values), float(np.std(values))), values
+                assert _same(mean(values > 0), float(np.mean(values > 0))), values  # a share of True
+    assert math.isnan(mean(np.zeros(0, bool)))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_disc_contour_traced_in_the_window_is_the_frames(seed):
+    """Blobs cut by the window's edge (a thin one can escape the sparse first look) keep the frame's outline."""
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        window = (slice(int(rng.integers(0, 60)), int(rng.integers(300, 361))), slice(int(rng.integers(0, 100)), int(rng.integers(500, 641))))
+        inside = np.zeros((window[0].stop - window[0].start, window[1].stop - window[1].start), np.uint8)
+        for _ in range(int(rng.integers(1, 5))):
+            centre = (int(rng.integers(-30, inside.shape[1] + 30)), int(rng.integers(-30, inside.shape[0] + 30)))
+            cv2.circle(inside, centre, int(rng.integers(5, 90)), 255, -1)
+        green = np.zeros((360, 640), np.uint8)
+        green[window] = inside
+        whole, part = disc_contour(green, 20.0), disc_contour(green, 20.0, window)
+        assert (whole is None and part is None) or np.array_equal(whole, part)
+
+
+def _tilt_sensitivity_one_axis_at_a_time(sim, pitch, pad_radius):
+    """tilt_sensitivity as numpy arrays, one tilt axis at a time (its first form)."""
+    angles = np.arange(8) * np.pi / 4
+    px, py = np.cos(angles) * pad_radius, np.sin(angles) * pad_radius
+    alpha, beta = sim.scale * math.cos(sim.yaw), sim.scale * math.sin(sim.yaw)
+    wx, wy = alpha * px + beta * py + sim.tx, -beta * px + alpha * py + sim.ty
+    out = np.zeros((4, 2))
+    for col, (ax, ay, az) in enumerate(((math.cos(pitch), 0.0, -math.sin(pitch)), (0.0, 1.0, 0.0))):
+        dz = ax * wy - ay * wx
+        dwx = -ay - az * wy + wx * dz
+        dwy = az * wx + ax + wy * dz
+        d_alpha = float(px @ dwx + py @ dwy) / (8 * pad_radius**2)
+        d_beta = float(py @ dwx - px @ dwy) / (8 * pad_radius**2)
+        out[:, col] = ((alpha * d_alpha + beta * d_beta) / sim.scale, (alpha * d_beta - beta * d_alpha) / sim.scale**2, dwx.mean(), dwy.mean())
+    return out
+
+
+def test_tilt_sensitivity_is_its_array_form_to_the_bit():
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        yaw = float(rng.choice([0.0, math.pi / 4, rng.uniform(-4.0, 4.0)]))  # yaw 0: the relative position's
+        sim = Similarity(float(rng.uniform(0.05, 5.0)), yaw, *rng.normal(0.0, 0.5, 2), np.eye(4), 0.0)
+        pitch, radius = float(rng.normal(0.0, 0.2)), float(rng.choice([0.5, rng.uniform(0.1, 2.0)]))
+        assert np.array_equal(tilt_sensitivity(sim, pitch, radius), _tilt_sensitivity_one_axis_at_a_time(sim, pitch, radius))
