@@ -514,7 +514,6 @@ class DefaultPipeline:
             return bias_px
         prm = self.params
         blur = prm.blur_turn_px_per_px * math.sqrt(max(0.0, disc.ramp_px**2 - prm.sharp_ramp_px**2))
-        # What hides part of the H can move a corner by up to the fit's outlier limit and leave it in the fit.
         return math.hypot(blur, prm.corner_outlier_px * (1.0 - match_peak))
 
     def _with_systematic(self, sim: Similarity, bias: float, turn_px: float, size_rel: float) -> Similarity:
