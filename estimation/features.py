@@ -277,6 +277,50 @@ def refine_edge_points(
     return EdgeProfile(refined[good], contrast[good], np.flatnonzero(good) if kept else None, width)
 
 
+def refine_pooled_edge_points(
+    scalar: np.ndarray,
+    points: np.ndarray,
+    normals: np.ndarray,
+    pool: int,
+    half_length_px: float,
+    step_px: float = 0.5,
+    min_contrast: float = 10.0,
+    passes: int = 2,
+) -> EdgeProfile:
+    """:func:`refine_edge_points` on the mean profile of each run of ``pool`` consecutive points (what is left over
+    at the end is dropped): where one point's step is lost in noise, ``pool`` of them read the same crossing
+    offset with √pool less noise. Each point is sampled along its own normal, so the mean is of offsets from
+    the points (a curve's bend does not enter). One point comes back per run: the runs' mean position moved
+    along their mean normal by the pooled crossing, so the points stay independent and their count honest.
+    ``EdgeProfile.kept`` indexes the runs; ``ramp_px`` is the pooled steps' width.
+    """
+    runs = len(points) // pool
+    if runs == 0:
+        return EdgeProfile(np.zeros((0, 2)), np.zeros(0), np.zeros(0, int), np.zeros(0))
+    pts = points[: runs * pool].reshape(runs, pool, 2)
+    nrm = normals[: runs * pool].reshape(runs, pool, 2)
+    offsets = np.arange(-half_length_px, half_length_px + 1e-9, step_px)
+    shift = np.zeros(runs)
+    good = np.ones(runs, bool)
+    for _ in range(passes):
+        # A later pass reads from a window centred on the crossing found before (see refine_edge_points).
+        centre = pts + nrm * shift[:, None, None]
+        xs = (centre[..., 0:1] + nrm[..., 0:1] * offsets).reshape(runs * pool, -1).astype(np.float32)
+        ys = (centre[..., 1:2] + nrm[..., 1:2] * offsets).reshape(runs * pool, -1).astype(np.float32)
+        prof = cv2.remap(scalar, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+        prof = prof.reshape(runs, pool, -1).mean(axis=1)
+        inside = 0.5 * (prof[:, 0] + prof[:, 1])
+        outside = 0.5 * (prof[:, -2] + prof[:, -1])
+        contrast = inside - outside
+        offset, n_changes = _first_drop_below(prof, 0.5 * (inside + outside), offsets, step_px)
+        good &= (n_changes == 1) & (contrast > min_contrast) & np.isfinite(offset)
+        shift = shift + np.where(good, offset, 0.0)
+    low, high = (outside + 0.25 * contrast)[good], (outside + 0.75 * contrast)[good]
+    width = _first_drop_below(prof[good], low, offsets, step_px)[0] - _first_drop_below(prof[good], high, offsets, step_px)[0]
+    refined = (pts + nrm * shift[:, None, None]).mean(axis=1)
+    return EdgeProfile(refined[good], contrast[good], np.flatnonzero(good), width)
+
+
 def _first_drop_below(prof: np.ndarray, level: np.ndarray, offsets: np.ndarray, step_px: float) -> tuple[np.ndarray, np.ndarray]:
     """Per profile, the offset (linearly interpolated) where it first drops from above ``level`` to below it, and how
     many times it does."""

@@ -34,6 +34,7 @@ from estimation.features import (
     is_corner,
     local_intensity,
     refine_edge_points,
+    refine_pooled_edge_points,
     thesis_corners,
     thesis_edge_points,
     touches_border,
@@ -159,6 +160,7 @@ class _Disc:
     complete: bool
     edge_bias_px: float  # the error its rim points share: larger where the brightness refit failed (colour edge alone)
     ramp_px: float | None  # the rim's brightness step, median width from 75 % to 25 % (px); None on the colour edge alone
+    rim_points: int  # the rim points it rests on (each of a pooled profile's points counted)
 
 
 @dataclass
@@ -384,10 +386,10 @@ class DefaultPipeline:
             # In amplified noise neither half is enough alone: a ragged rim mis-sizes the pad, and the H's
             # corners without a rim to check them against can fit the model a leg off.
             return self._nothing("dim frame: needs both the rim and the H or arrow", per_method)
-        if normalised.noisy and len(disc.edge_px) < prm.dim_noisy_min_rim_points:
+        if normalised.noisy and disc.rim_points < prm.dim_noisy_min_rim_points:
             # A few rim points in noise can outline any blob: dusk's dark outer green lost, a rim fitted round the
             # H's half-size (8.7 m for 4.6 m, 13σ) once passed every other check.
-            return self._nothing(f"dim frame: rim of {len(disc.edge_px)} points", per_method)
+            return self._nothing(f"dim frame: rim of {disc.rim_points} points", per_method)
         # Agreement before trust: the whole pad model must be where the pose puts it.
         contrast = part_contrast(gray, fused_sim, roll, pitch, self.camera, self._pad_samples, yaw_observed, image_bgr)
         why = model_disagrees(contrast, prm.agreement_min_contrast, with_h=yaw_observed)
@@ -652,10 +654,15 @@ class DefaultPipeline:
         # full-resolution brightness step (the pad's green is darker than the deck); its centre stays with
         # the colour edge, which the deck's brightness texture cannot pull sideways.
         refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, edge_w, params, roll, pitch, refit_contrast)
+        if refit is None and noisy and prm.dim_noisy_refit_pool > 1:
+            # A dark frame's step is lost in its amplified noise point by point (dusk_dark: 1 fix in 7 had a
+            # brightness rim, and its colour-edge heights were 3–4 times as far off): read on pooled profiles.
+            refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, edge_w, params, roll, pitch, prm.dim_noisy_pooled_refit_min_contrast_dn, prm.dim_noisy_refit_pool, prm.dim_noisy_refit_size_tolerance_px)
         edge_bias_px = prm.colour_edge_bias_px
         ramp_px = None
+        rim_points = len(edge_px)
         if refit is not None:
-            params, edge_px, edge_w, ramp_px = refit
+            params, edge_px, edge_w, ramp_px, rim_points = refit
             edge_bias_px = prm.edge_bias_px
         radius_px = params[0] * self.pad.disc_radius * self.focal
         if rms_px > max_rms_px or not (0.02 < params[0] < 20.0):
@@ -663,14 +670,15 @@ class DefaultPipeline:
         region = hull_mask(contour, (h, w))
         border_w = to_level_plane(contour[~keep].astype(np.float64), self.camera, roll, pitch)
         border_w = border_w[np.isfinite(border_w).all(axis=1)]
-        if border_inside(border_w, params, self.pad.disc_radius, prm.edge_outlier_px / self.focal) < prm.min_border_inside:
+        # The noisy frame's limit: its colour mask strays past a rim read on the brightness by as much as its points.
+        if border_inside(border_w, params, self.pad.disc_radius, outlier_px / self.focal) < prm.min_border_inside:
             return None  # the green meets the border outside the circle: fitted to a sliver, which fits circles of many sizes
         # The disc holds all the green around it: a circle fitted to part of the rim (the rest lost in dusk noise or
         # glare) or to one piece of a disc a rope cuts in two leaves green just outside it.
         tolerance = prm.green_tolerance_px / self.focal + prm.green_tolerance_rel * params[0] * self.pad.disc_radius
         if border_inside(_green_near(green, params, self.pad.disc_radius, self.camera, roll, pitch), params, self.pad.disc_radius, tolerance) < prm.min_green_inside:
             return None
-        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour), edge_bias_px, ramp_px)
+        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour), edge_bias_px, ramp_px, rim_points)
 
     def _robust_rim(self, image_bgr: np.ndarray, green: np.ndarray, edge_px: np.ndarray, normals: np.ndarray, roll: float, pitch: float, outlier_px: float) -> tuple | None:
         """The rim's circle fitted robustly to edge points with their outward normals (image pixels):
@@ -760,35 +768,55 @@ class DefaultPipeline:
         normals = from_level_plane(points_w + outward * (1.0 / self.focal), self.camera, roll, pitch) - points_px
         return normals / np.maximum(np.hypot(normals[:, 0], normals[:, 1]), 1e-12)[:, None]
 
-    def _luma_refit(self, gray, box, edge_px, edge_w, params, roll, pitch, min_contrast):
+    def _luma_refit(self, gray, box, edge_px, edge_w, params, roll, pitch, min_contrast, pool=1, size_tolerance_px=0.0):
         """Re-measure the rim on the full-resolution brightness step and refit the circle.
 
         Compressed video (H.264, 4:2:0) carries colour at half resolution and shifts it by up to half a
         pixel against brightness, which biases a colour edge; the pad's green is darker than the deck,
         so the brightness step is the sharper, unbiased rim. The colour edge only seeds it. A point's step
         must reach ``min_contrast`` (DN).
+
+        With ``pool`` > 1 the step is read on the mean profile of ``pool`` consecutive points of the colour
+        circle (not of its blocky edge), and that rim may size the disc ``size_tolerance_px`` from the colour
+        edge (or 3 %, whichever is more). Returns the circle, its points (px and level plane), the steps' median
+        width and how many points it rests on.
         """
         x0, y0, x1, y1 = box
         luma = -gray[y0:y1, x0:x1].astype(np.float32)
-        normals = self._outward_normals(edge_w, params[1:], edge_px, roll, pitch)  # the colour edge's points, already mapped
-        refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=min_contrast, passes=2, ramp=True)
-        if len(refined.points) < max(12, 0.6 * len(edge_px)):
+        if pool > 1:
+            edge_w, edge_px = self._on_circle(edge_w, params, roll, pitch)
+            normals = self._outward_normals(edge_w, params[1:], edge_px, roll, pitch)
+            refined = refine_pooled_edge_points(luma, edge_px - (x0, y0), normals, pool, self.params.edge_search_px, min_contrast=min_contrast)
+        else:
+            normals = self._outward_normals(edge_w, params[1:], edge_px, roll, pitch)  # the colour edge's points, already mapped
+            refined = refine_edge_points(luma, edge_px - (x0, y0), normals, self.params.edge_search_px, min_contrast=min_contrast, passes=2, ramp=True)
+        runs = len(edge_px) / pool  # the profiles read
+        if len(refined.points) < max(12, 0.6 * runs):
             return None
         px = refined.points + (x0, y0)
         lw = to_level_plane(px, self.camera, roll, pitch)
         try:
             fitted, res = fit_circle(lw, self.pad.disc_radius, initial=params)
             inl = np.abs(res) * self.focal < self.params.edge_outlier_px
-            if inl.sum() < max(12, 0.5 * len(edge_px)):
+            if inl.sum() < max(12, 0.5 * runs):
                 return None
             px, lw = px[inl], lw[inl]
             fitted, res = fit_circle(lw, self.pad.disc_radius, initial=fitted)
         except PoseSolveError:
             return None
         # Both edges must describe the same disc; otherwise keep the colour edge.
-        if abs(fitted[0] / params[0] - 1.0) > 0.03 or np.hypot(*(fitted[1:] - params[1:])) * self.focal > 3.0:
+        radius_px = params[0] * self.pad.disc_radius * self.focal
+        if abs(fitted[0] / params[0] - 1.0) > max(0.03, size_tolerance_px / radius_px) or np.hypot(*(fitted[1:] - params[1:])) * self.focal > 3.0:
             return None
-        return fitted, px, lw, float(np.median(refined.ramp_px))
+        return fitted, px, lw, float(np.median(refined.ramp_px)), len(px) * pool
+
+    def _on_circle(self, points_w: np.ndarray, params: np.ndarray, roll: float, pitch: float) -> tuple[np.ndarray, np.ndarray]:
+        """The fitted circle's points (level plane, image) at the angles of ``points_w``, in order round it: a
+        blocky colour edge's points stray from the rim by a block's step, the circle's run smoothly along it."""
+        d = points_w - params[1:]
+        angle = np.sort(np.arctan2(d[:, 1], d[:, 0]))
+        on_w = params[1:] + params[0] * self.pad.disc_radius * np.column_stack((np.cos(angle), np.sin(angle)))
+        return on_w, from_level_plane(on_w, self.camera, roll, pitch)
 
     def _circle_similarity(self, disc: _Disc) -> Similarity:
         s, tx, ty = disc.params

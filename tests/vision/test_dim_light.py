@@ -248,3 +248,36 @@ def test_a_dim_rim_is_sized_on_its_brightness_step(render, settings, camera):
         height = -est.relative_position_body[2] if est.kind == "relative" else (est if est.kind == "pose" else est.hypotheses[0]).z
         errors.append(abs(height - z) / z)
     assert float(np.median(errors)) < 0.01, errors
+
+
+def test_a_dark_rim_far_up_is_sized_on_pooled_brightness_profiles(render, settings, camera):
+    """4–5 m up at dusk_dark's gains the rim's brightness step (5–20 DN) is lost in the amplified noise point by
+    point, and the rim was sized on its blocky half-resolution colour edge: p90 height errors of 2.0–4.1 % in the
+    calibration's band. Read on the mean profile of `dim_noisy_refit_pool` points, it is sized on the brightness:
+    over 16 frames (8 poses, 2 noise draws) the heights are closer than with each point alone, and within 3σ."""
+    lighting = Lighting(sun_elevation_rad=math.radians(60.0), exposure=0.24, gamma=1.5)
+    vision_alone = settings.vision.model_copy(update={"default": settings.vision.default.model_copy(update={"dim_noisy_refit_pool": 1})})
+    pooled = build_pipeline("default", settings.vision, settings.pad, camera)
+    alone = build_pipeline("default", vision_alone, settings.pad, camera)
+    errors = {"pooled": [], "alone": []}
+    rng = np.random.default_rng(31)
+    for k in range(16):
+        x, y = rng.uniform(-0.8, 0.8, 2)
+        z, yaw = rng.uniform(4.0, 5.0), rng.uniform(-180.0, 180.0)
+        image, attitude = render(x, y, z, yaw_deg=yaw, seed=40 + k, lighting=lighting, effects=CameraEffects(noise_sigma=4.0))
+        image = jpeg(image, 75)
+        for name, pipeline in (("pooled", pooled), ("alone", alone)):
+            pipeline.reset()
+            est = pipeline.process(image, attitude, 0.0).estimate
+            if est is None:
+                continue
+            if est.kind == "relative":
+                height, sigma = -est.relative_position_body[2], math.sqrt(est.relative_covariance[2][2])
+            else:
+                pose = nearest_pose(est, yaw)
+                height, sigma = pose.z, math.sqrt(pose.covariance[2, 2])
+            errors[name].append(abs(height - z) / z)
+            if name == "pooled":
+                assert abs(height - z) < 3.0 * sigma, (k, height, z, sigma)
+    assert len(errors["pooled"]) >= len(errors["alone"]) - 1 and len(errors["pooled"]) >= 10
+    assert np.median(errors["pooled"]) < 0.7 * np.median(errors["alone"])

@@ -104,3 +104,29 @@ def test_an_edges_ramp_width_grows_with_its_blur():
         widths.append(float(refine_edge_points(scalar, np.array([[40.0, 10.0]]), np.array([[1.0, 0.0]]), 3.0, passes=2, ramp=True).ramp_px[0]))
     assert widths[0] < 0.8
     assert np.allclose(widths[1:], [1.0, 2.0], atol=0.1)
+
+
+def test_pooled_profiles_find_an_edge_that_noise_hides_from_each_point():
+    """A 12-DN step under 8 DN of noise: one point's profile crosses its half-way level several times or misses
+    the contrast, so most points are dropped; the mean of 8 neighbours' profiles finds the edge, one point per
+    run, and where every point's is found the pooled edge is as true (within 0.15 px)."""
+    from estimation.features import refine_edge_points, refine_pooled_edge_points
+
+    rng = np.random.default_rng(7)
+    columns = np.arange(60, dtype=np.float64)
+    edge = 30.4
+    clean = 120.0 - 12.0 * np.clip(columns - edge + 0.5, 0.0, 1.0)
+    scalar = (clean[None, :] + rng.normal(0.0, 8.0, (200, 60))).astype(np.float32)
+    points = np.column_stack((np.full(160, 30.0), np.arange(20, 180, dtype=np.float64)))
+    normals = np.tile([1.0, 0.0], (160, 1))
+    alone = refine_edge_points(scalar, points, normals, 3.0, min_contrast=5.0, passes=2)
+    pooled = refine_pooled_edge_points(scalar, points, normals, 8, 3.0, min_contrast=5.0)
+    assert len(alone.points) < 0.5 * len(points)
+    assert len(pooled.points) >= 0.8 * (len(points) // 8) and len(pooled.kept) == len(pooled.points)
+    assert abs(float(np.median(pooled.points[:, 0])) - edge) < 0.15
+    # A run's point is the mean of its points: 160 points, 8 a run, 20 runs, each in the run's middle row.
+    assert np.all(np.isin(pooled.points[:, 1], points[:, 1].reshape(20, 8).mean(axis=1)))
+    sharp = np.repeat(clean[None, :], 200, axis=0).astype(np.float32)
+    exact = refine_pooled_edge_points(sharp, points[:157], normals[:157], 8, 3.0, min_contrast=5.0)
+    assert len(exact.points) == 19  # the 5 points left over make no run
+    assert np.allclose(exact.points[:, 0], refine_edge_points(sharp, points[:1], normals[:1], 3.0, min_contrast=5.0, passes=2).points[0, 0], atol=1e-6)
