@@ -290,8 +290,8 @@ def refine_pooled_edge_points(
     """:func:`refine_edge_points` on the mean profile of each run of ``pool`` consecutive points (what is left over
     at the end is dropped): where one point's step is lost in noise, ``pool`` of them read the same crossing
     offset with √pool less noise. Each point is sampled along its own normal, so the mean is of offsets from
-    the points (a curve's bend does not enter). One point comes back per run: the runs' mean position moved
-    along their mean normal by the pooled crossing, so the points stay independent and their count honest.
+    the points (a curve's bend does not enter). One point comes back per run, the mean of its points each moved
+    along its normal by the pooled crossing, so the points stay independent and their count honest.
     ``EdgeProfile.kept`` indexes the runs; ``ramp_px`` is the pooled steps' width.
     """
     runs = len(points) // pool
