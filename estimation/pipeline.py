@@ -272,9 +272,13 @@ class DefaultPipeline:
         weak_hint = None  # a noisy frame's correlation too weak to be a yaw: it only says where to look for the H's corners
         if disc is not None:
             circle_sim = self._circle_similarity(disc)
-            if disc.radius_px >= prm.yaw_min_disc_radius_px and (orange[roi].any() or white[roi].any()):  # nothing outside roi
+            if disc.radius_px >= prm.yaw_min_disc_radius_px:
                 evidence_o, evidence_w = _evidence(gray, roi)
                 correlated = correlate_yaw(evidence_o, evidence_w, circle_sim.scale, circle_sim.tx, circle_sim.ty, roll, pitch, self.camera, self.pad, prm.yaw_bins, prm.yaw_mismatch_exponent, prm.yaw_correlation_sigma_scale)
+                # The evidence is brightness, so a colour cast that moves the white and orange out of their boxes
+                # does not switch the correlation off; but without their colour only a close match is the pattern.
+                if correlated is not None and correlated.peak < prm.colourless_yaw_min_peak and not (orange[roi].any() or white[roi].any()):
+                    correlated = None
                 yaw_meas = self._resolve_half_turn(correlated, timestamp)
                 match_peak = correlated.peak if correlated is not None else None
                 if yaw_meas is None and normalised.noisy and correlated is not None:

@@ -61,6 +61,7 @@ class DefaultVisionSettings(BaseModel):
     edge_outlier_px: float = Field(gt=0, description="edge points farther than this from the fitted disc are dropped")
     half_turn_vote_margin: float = Field(ge=0, le=1, description="the arrow too small to sample, the yaw correlation's vote decides the half-turn only by this margin over its twin")
     yaw_only_min_peak: float = Field(ge=0, le=1, description="a yaw from the pattern's correlation alone (no H corners) is reported only when the correlation peaks at least this high (1: a perfect match)")
+    colourless_yaw_min_peak: float = Field(ge=0, le=1, description="the same for the correlation of a disc with no pixel in the white or orange box (a colour cast): below it the disc alone is reported, or nothing where it is big enough to show its marks")
     min_border_inside: float = Field(ge=0, le=1, description="share of the green's outline along the view's border that must lie inside the fitted disc (the disc runs on beyond the view there): a circle fitted to a sliver in a corner is smaller")
     min_green_inside: float = Field(ge=0, le=1, description="share of the green within twice the fitted radius that must lie inside the fitted disc: a circle fitted to part of the rim, or to one piece of a disc a rope cuts in two, leaves green outside it")
     green_tolerance_px: float = Field(ge=0, le=20, description="how far beyond the fitted rim green still counts as inside, in pixels (blur and compression spread the mask)")

@@ -281,3 +281,32 @@ def test_a_dark_rim_far_up_is_sized_on_pooled_brightness_profiles(render, settin
                 assert abs(height - z) < 3.0 * sigma, (k, height, z, sigma)
     assert len(errors["pooled"]) >= len(errors["alone"]) - 1 and len(errors["pooled"]) >= 10
     assert np.median(errors["pooled"]) < 0.7 * np.median(errors["alone"])
+
+
+def test_a_colour_cast_that_empties_the_marks_boxes_still_gives_the_pose(render, settings, camera):
+    """A cast with little red (B, G, R gains 1.15, 1.3, 0.72) moves the white H and the orange ring and arrow out of
+    their colour boxes: the brightness correlation was not even tried, and 3–6 m up the frame was "green disc without
+    ring or H" (22 of 230 colour_cast frames 0.8–6 m up on calibration seeds 2–5). The correlation reads brightness, so
+    it runs; with no colour to back it only a close match (`colourless_yaw_min_peak`) gives the yaw."""
+    lighting = Lighting(sun_elevation_rad=math.radians(60.0), tint_bgr=(1.15, 1.3, 0.72))
+    never = settings.vision.model_copy(update={"default": settings.vision.default.model_copy(update={"colourless_yaw_min_peak": 1.0})})
+    pipeline = build_pipeline("default", settings.vision, settings.pad, camera)
+    without = build_pipeline("default", never, settings.pad, camera)
+    rng = np.random.default_rng(17)
+    poses, poses_without = 0, 0
+    for k in range(8):
+        x, y = rng.uniform(-0.5, 0.5, 2)
+        z, yaw = rng.uniform(3.0, 6.0), rng.uniform(-180.0, 180.0)
+        image, attitude = render(x, y, z, yaw_deg=yaw, seed=60 + k, lighting=lighting, effects=CameraEffects(noise_sigma=2.0))
+        image = jpeg(image, 80)
+        pipeline.reset()
+        without.reset()
+        est = pipeline.process(image, attitude, 0.0).estimate
+        poses_without += (lambda e: e is not None and e.kind == "pose")(without.process(image, attitude, 0.0).estimate)
+        if est is None or est.kind != "pose":
+            continue
+        poses += 1
+        assert abs(yaw_error_deg(est.yaw, yaw)) < 2.0, (k, est.yaw, yaw)
+        err = np.array([est.x - x, est.y - y, est.z - z])
+        assert np.all(np.abs(err) < 3.0 * est.std[:3]), (k, err, est.std[:3])
+    assert poses_without <= 2 and poses >= 6, (poses, poses_without)
