@@ -286,7 +286,7 @@ def test_a_dark_rim_far_up_is_sized_on_pooled_brightness_profiles(render, settin
 def test_a_colour_cast_that_empties_the_marks_boxes_still_gives_the_pose(render, settings, camera):
     """A cast with little red (B, G, R gains 1.15, 1.3, 0.72) moves the white H and the orange ring and arrow out of
     their colour boxes: the brightness correlation was not even tried, and 3–6 m up the frame was "green disc without
-    ring or H" (22 of 230 colour_cast frames 0.8–6 m up on calibration seeds 2–5). The correlation reads brightness, so
+    ring or H" (15 of 211 colour_cast frames 0.8–6 m up on calibration seeds 2–5). The correlation reads brightness, so
     it runs; with no colour to back it only a close match (`colourless_yaw_min_peak`) gives the yaw."""
     lighting = Lighting(sun_elevation_rad=math.radians(60.0), tint_bgr=(1.15, 1.3, 0.72))
     never = settings.vision.model_copy(update={"default": settings.vision.default.model_copy(update={"colourless_yaw_min_peak": 1.0})})
