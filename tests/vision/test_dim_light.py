@@ -302,7 +302,8 @@ def test_a_colour_cast_that_empties_the_marks_boxes_still_gives_the_pose(render,
         pipeline.reset()
         without.reset()
         est = pipeline.process(image, attitude, 0.0).estimate
-        poses_without += (lambda e: e is not None and e.kind == "pose")(without.process(image, attitude, 0.0).estimate)
+        est_without = without.process(image, attitude, 0.0).estimate
+        poses_without += est_without is not None and est_without.kind == "pose"
         if est is None or est.kind != "pose":
             continue
         poses += 1
