@@ -54,6 +54,7 @@ from estimation.pose import (
     solve_similarity,
     to_level_plane,
 )
+from estimation.rim_tilt import TiltFix, fuse_tilt, measure_tilt
 from estimation.stats import mean, median
 from estimation.vision_settings import DefaultVisionSettings, ThesisVisionSettings, VisionSettings
 from estimation.vision_types import METHOD_NAMES, Features, PoseEstimate, VisionResult
@@ -248,6 +249,13 @@ class DefaultPipeline:
             disc = self._find_disc(image_bgr, gray, green, roll, pitch, window if normalised.noisy else None, window)
             if disc is not None:
                 break
+        att_cov = np.eye(2) * att_sigma**2
+        if disc is not None and attitude is not None:
+            tilt = self._rim_tilt(disc, roll, pitch, att_sigma, normalised.noisy)
+            if tilt is not None:
+                # Every later step levels with the fused tilt: the corners, the correlation and the checks too.
+                roll, pitch, att_cov = tilt.roll, tilt.pitch, tilt.covariance
+                disc = self._relevelled(disc, roll, pitch)
         region = disc.region if disc is not None else None
         if region is None:
             # Close above the pad the disc edge may be out of view: the H alone can still be used.
@@ -421,7 +429,7 @@ class DefaultPipeline:
             circle_sim = self._with_systematic(circle_sim, rim_bias_px, 0.0, size_rel)
         if corner_sim is not None:
             corner_sim = self._with_systematic(corner_sim, bias_px, turn_px, prm.scale_sigma_rel)
-        estimate = self._report(fused_sim, roll, pitch, att_sigma, yaw_observed, half_turn is not None, timestamp, used, residual)
+        estimate = self._report(fused_sim, roll, pitch, att_cov, yaw_observed, half_turn is not None, timestamp, used, residual)
         if estimate is None:
             return self._nothing("pose out of range", per_method)
         # The image's own height σ (the pad's size, h = 1/s): the tilt prior's share is not the image's to answer for,
@@ -432,19 +440,19 @@ class DefaultPipeline:
             # covariance (4 mm across a σ of 1.4 m, 0.4 m off at 0.68 m under glare) would mislead the filter.
             return self._nothing(f"height σ {sigma_z:.2f} m is {sigma_z / estimate.z:.0%} of {estimate.z:.2f} m: too little rim to size the pad", per_method)
         if circle_sim is not None:
-            rim_relative = self._relative(circle_sim, roll, pitch, att_sigma)  # the rim's and the arrow's: same but for the yaw
+            rim_relative = self._relative(circle_sim, roll, pitch, att_cov)  # the rim's and the arrow's: same but for the yaw
             rim = circle_sim if half_turn is None else Similarity(circle_sim.scale, fused_sim.yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, math.sqrt(max(fused_sim.covariance[1, 1], 0.0))), circle_sim.rms)
-            rim_estimate = self._report(rim, roll, pitch, att_sigma, half_turn is not None, half_turn is not None, timestamp, ("ellipse",), disc.rms_px, rim_relative)
+            rim_estimate = self._report(rim, roll, pitch, att_cov, half_turn is not None, half_turn is not None, timestamp, ("ellipse",), disc.rms_px, rim_relative)
             # The rim placed with the frame's yaw when there is one; the rim itself never shows a yaw.
             per_method["ellipse"] = None if rim_estimate is None else dataclasses.replace(rim_estimate, yaw=None)
             if half_turn == "arrow" and yaw_meas is not None:
                 arrow_yaw = _nearest_half_turn(yaw_meas.yaw, fused_sim.yaw)
                 with_yaw = Similarity(circle_sim.scale, arrow_yaw, circle_sim.tx, circle_sim.ty, _with_yaw_var(circle_sim.covariance, yaw_meas.sigma), circle_sim.rms)
-                per_method["arrow"] = self._report(with_yaw, roll, pitch, att_sigma, True, True, timestamp, ("arrow",), disc.rms_px, rim_relative)
+                per_method["arrow"] = self._report(with_yaw, roll, pitch, att_cov, True, True, timestamp, ("arrow",), disc.rms_px, rim_relative)
         if corner_sim is not None:
             # The H's corners alone leave the half-turn open: they take the frame's decision, or report both.
             aligned = corner_sim if abs(wrap_angle(corner_sim.yaw - fused_sim.yaw)) < math.pi / 2 else half_turned(corner_sim)
-            per_method["corners"] = self._report(aligned, roll, pitch, att_sigma, True, half_turn is not None, timestamp, ("corners",), corner_sim.rms * prm.corner_sigma_px)
+            per_method["corners"] = self._report(aligned, roll, pitch, att_cov, True, half_turn is not None, timestamp, ("corners",), corner_sim.rms * prm.corner_sigma_px)
         if half_turn is not None:
             self._last, self._last_similarity = estimate, fused_sim
         if disc is not None and prm.adaptive.enabled and disc.rms_px < prm.adaptive.min_confidence_px and half_turn is not None:
@@ -550,19 +558,19 @@ class DefaultPipeline:
             return last.yaw
         return None
 
-    def _report(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, half_turn_known: bool, timestamp: float, methods: tuple[str, ...], residual_px: float, relative: tuple[np.ndarray, np.ndarray] | None = None) -> PoseEstimate | None:
+    def _report(self, sim: Similarity, roll: float, pitch: float, att_cov: np.ndarray, yaw_observed: bool, half_turn_known: bool, timestamp: float, methods: tuple[str, ...], residual_px: float, relative: tuple[np.ndarray, np.ndarray] | None = None) -> PoseEstimate | None:
         """The estimate of the kind the frame supports: full pose, both half-turns (ambiguous), or relative only.
 
         ``relative``: ``_relative(sim)`` when the caller has it already (the rim's reports differ only in the yaw,
         which it does not see); computed here otherwise.
         """
         if relative is None:
-            relative = self._relative(sim, roll, pitch, att_sigma)
+            relative = self._relative(sim, roll, pitch, att_cov)
         if relative is None:
             return None
         rel, rel_cov = relative
         if yaw_observed and half_turn_known:
-            return self._estimate(sim, roll, pitch, att_sigma, True, timestamp, methods, residual_px, relative)
+            return self._estimate(sim, roll, pitch, att_cov, True, timestamp, methods, residual_px, relative)
         cov = np.zeros((4, 4))
         cov[:3, :3] = rel_cov
         if not yaw_observed:
@@ -570,21 +578,21 @@ class DefaultPipeline:
             return PoseEstimate(timestamp, None, None, float(-rel[2]), None, cov, methods, float(residual_px), rel, rel_cov)
         hypotheses = []
         for hyp in (sim, half_turned(sim)):
-            full = self._estimate(hyp, roll, pitch, att_sigma, True, timestamp, methods, residual_px)
+            full = self._estimate(hyp, roll, pitch, att_cov, True, timestamp, methods, residual_px)
             if full is None:
                 return None
             hypotheses.append(full)
         cov[3, 3] = hypotheses[0].covariance[3, 3]
         return PoseEstimate(timestamp, None, None, float(-rel[2]), None, cov, methods, float(residual_px), rel, rel_cov, tuple(hypotheses))
 
-    def _relative(self, sim: Similarity, roll: float, pitch: float, att_sigma: float) -> tuple[np.ndarray, np.ndarray] | None:
+    def _relative(self, sim: Similarity, roll: float, pitch: float, att_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Pad centre minus body origin in the level body frame, and its 3×3 covariance: the pose at yaw 0, negated.
 
         Frame Y (see ``estimation.pose``) is the level body frame, so no yaw enters; the similarity's yaw row is
         dropped from the covariance for the same reason.
         """
         level = Similarity(sim.scale, 0.0, sim.tx, sim.ty, _with_yaw_var(sim.covariance, 0.0), sim.rms)
-        pose, cov = body_pose_with_covariance(level, roll, pitch, att_sigma, self.camera, True, 0.0, self.pad.disc_radius)
+        pose, cov = body_pose_with_covariance(level, roll, pitch, att_cov, self.camera, True, 0.0, self.pad.disc_radius)
         if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
             return None
         return -pose[:3], cov[:3, :3]
@@ -682,7 +690,32 @@ class DefaultPipeline:
         tolerance = prm.green_tolerance_px / self.focal + prm.green_tolerance_rel * params[0] * self.pad.disc_radius
         if border_inside(_green_near(green, params, self.pad.disc_radius, self.camera, roll, pitch), params, self.pad.disc_radius, tolerance) < prm.min_green_inside:
             return None
-        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, len(candidates) == len(contour), edge_bias_px, ramp_px, rim_points)
+        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, bool(keep.all()), edge_bias_px, ramp_px, rim_points)
+
+    def _rim_tilt(self, disc: _Disc, roll: float, pitch: float, navdata_sigma: float, noisy: bool) -> TiltFix | None:
+        """The tilt the rim's shape and the navdata agree on, or None where the rim cannot be trusted to show it.
+
+        Only a whole rim read on a sharp brightness step: its points on the colour edge alone are blocky, a blurred
+        step lets them wander along the blur (seeds 2–4, motion blur: tilts 1–9° off with σ 0.1–0.6°), a noisy
+        frame's scatter (dusk_dark: 2–4° off), and an arc cut by the view's border bent its fit 2σ the same way on
+        every noise draw (0.42 m up, tilted 8°: 2.2–3.1° for 0.8°).
+        """
+        prm = self.params.rim_tilt
+        if not prm.enabled or noisy or not disc.complete or disc.ramp_px is None or disc.ramp_px > prm.max_ramp_px:
+            return None
+        measured = measure_tilt(disc.edge_px, self.camera, roll, pitch, disc.params, self.pad.disc_radius, self.params.edge_sigma_px, math.radians(prm.search_sigma_deg), prm.iterations)
+        if measured is None or measured.rms_px > prm.max_rms_px:
+            return None  # edge points off any circle (a rope or a foot on the rim): their shape is not the tilt's
+        return fuse_tilt(measured, roll, pitch, navdata_sigma, math.radians(prm.sigma_floor_deg), prm.gate_chi2)
+
+    def _relevelled(self, disc: _Disc, roll: float, pitch: float) -> _Disc:
+        """The disc's rim levelled with another tilt, and its circle fitted there again."""
+        edge_w = to_level_plane(disc.edge_px, self.camera, roll, pitch)
+        try:
+            params, _ = fit_circle(edge_w, self.pad.disc_radius, initial=disc.params)
+        except PoseSolveError:
+            return disc
+        return dataclasses.replace(disc, params=params, edge_w=edge_w, radius_px=params[0] * self.pad.disc_radius * self.focal)
 
     def _robust_rim(self, image_bgr: np.ndarray, green: np.ndarray, edge_px: np.ndarray, normals: np.ndarray, roll: float, pitch: float, outlier_px: float) -> tuple | None:
         """The rim's circle fitted robustly to edge points with their outward normals (image pixels):
@@ -840,9 +873,9 @@ class DefaultPipeline:
         cov[1, 1] = (math.pi**2) / 3  # the rim says nothing about the yaw
         return Similarity(float(s), 0.0, float(tx), float(ty), cov, disc.rms_px / self.params.edge_sigma_px)
 
-    def _estimate(self, sim: Similarity, roll: float, pitch: float, att_sigma: float, yaw_observed: bool, timestamp: float, methods: tuple[str, ...], residual_px: float, relative: tuple[np.ndarray, np.ndarray] | None = None) -> PoseEstimate | None:
+    def _estimate(self, sim: Similarity, roll: float, pitch: float, att_cov: np.ndarray, yaw_observed: bool, timestamp: float, methods: tuple[str, ...], residual_px: float, relative: tuple[np.ndarray, np.ndarray] | None = None) -> PoseEstimate | None:
         """The full pose, carrying ``relative`` (``_relative``'s position and covariance) when given."""
-        pose, cov = body_pose_with_covariance(sim, roll, pitch, att_sigma, self.camera, yaw_observed, math.pi / math.sqrt(3), self.pad.disc_radius)
+        pose, cov = body_pose_with_covariance(sim, roll, pitch, att_cov, self.camera, yaw_observed, math.pi / math.sqrt(3), self.pad.disc_radius)
         if not (np.isfinite(pose).all() and 0.05 < pose[2] < 60.0):
             return None
         rel, rel_cov = relative if relative is not None else (None, None)

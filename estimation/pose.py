@@ -344,7 +344,7 @@ def body_pose_with_covariance(
     sim: Similarity,
     roll: float,
     pitch: float,
-    attitude_sigma: float,
+    attitude_covariance: np.ndarray,
     camera: CameraModel,
     yaw_observed: bool,
     yaw_sigma_assumed: float,
@@ -356,6 +356,7 @@ def body_pose_with_covariance(
     level-plane point ``w``, by ``wx·wy`` across it), and off the image centre it also changes size: at the
     image's edge a 0.3° tilt error alone is a 0.4 % height error. :func:`tilt_sensitivity` measures both on the
     pad's outline (``pad_radius``, where its rim is); the camera's lever arm turns with the tilt too.
+    ``attitude_covariance``: the roll and pitch's 2×2 (rad²), the navdata's or the rim's fused with it.
     """
     base = body_pose(sim.scale, sim.yaw, sim.tx, sim.ty, roll, pitch, camera)
     jac = pose_jacobian(sim, roll, pitch, camera)
@@ -367,7 +368,7 @@ def body_pose_with_covariance(
         cov_in[1, 1] = yaw_sigma_assumed**2
     cov = jac[:, :4] @ cov_in @ jac[:, :4].T
     tilt_jac = jac[:, :4] @ tilt_sensitivity(sim, pitch, pad_radius) + jac[:, 4:]
-    cov += attitude_sigma**2 * (tilt_jac @ tilt_jac.T)
+    cov += tilt_jac @ attitude_covariance @ tilt_jac.T
     return base, cov
 
 

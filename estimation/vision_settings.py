@@ -51,6 +51,19 @@ class AdaptiveColourSettings(BaseModel):
     min_confidence_px: float = Field(gt=0, description="edge RMS below which a detection teaches colours")
 
 
+class RimTiltSettings(BaseModel):
+    """The tilt read off the rim's shape and fused with the navdata's (``estimation.rim_tilt``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    enabled: bool
+    max_ramp_px: float = Field(gt=0, description="px; only a rim whose brightness step is at most this wide (75 % to 25 %) shows the tilt: a blurred one's points wander along the blur")
+    max_rms_px: float = Field(gt=0, description="px; ...and whose circle-and-tilt fit leaves at most this rms residual")
+    sigma_floor_deg: float = Field(ge=0, description="no rim shows the tilt better than this (adds in quadrature)")
+    gate_chi2: float = Field(gt=0, description="the rim's tilt and the navdata's must agree within this χ² (2 degrees of freedom), or the navdata's stands alone")
+    search_sigma_deg: float = Field(gt=0, description="keeps the fit well posed where a short arc shows one direction of the tilt only; far wider than the navdata's error")
+    iterations: int = Field(ge=1, le=10, description="Gauss–Newton steps from the circle fitted at the navdata's tilt")
+
+
 class DefaultVisionSettings(BaseModel):
     """Tunables of the fast, tilt-compensated default pipeline."""
 
@@ -109,6 +122,7 @@ class DefaultVisionSettings(BaseModel):
     dim_rim_blur_px: float = Field(ge=0, description="Gaussian σ in px smoothing the brightness that search reads")
     dim_noisy_edge_outlier_px: float = Field(gt=0, description="a noisy frame's rim points farther than this from the fitted disc are dropped")
     dim_noisy_max_rim_rms_px: float = Field(gt=0, description="largest rms residual of a noisy frame's rim fit")
+    rim_tilt: RimTiltSettings
     adaptive: AdaptiveColourSettings
 
 

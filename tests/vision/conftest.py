@@ -41,6 +41,15 @@ def default_pipeline(settings, camera):
 
 
 @pytest.fixture()
+def navdata_tilt_pipeline(settings, camera):
+    """The default pipeline levelling with the navdata's tilt alone: given the tilt exactly, the rest of its geometry
+    is pinned (the rim's own reading of the tilt, fused in by default, is as noisy as its σ says)."""
+    default = settings.vision.default
+    vision = settings.vision.model_copy(update={"default": default.model_copy(update={"rim_tilt": default.rim_tilt.model_copy(update={"enabled": False})})})
+    return build_pipeline("default", vision, settings.pad, camera)
+
+
+@pytest.fixture()
 def thesis_pipeline(settings, camera):
     return build_pipeline("thesis", settings.vision, settings.pad, camera)
 

@@ -44,19 +44,19 @@ def check_ambiguous(result, x, y, z, yaw_deg, tol_m, tol_yaw_deg=0.5):
 
 
 @pytest.mark.parametrize("z", [0.5, 1.0, 2.0, 5.0, 10.0])
-def test_level_hover_every_height(render, default_pipeline, z):
+def test_level_hover_every_height(render, navdata_tilt_pipeline, z):
     image, attitude = render(0.0, 0.0, z, yaw_deg=30.0, seed=int(z * 10))
-    est = check(default_pipeline.process(image, attitude, 1.0), 0.0, 0.0, z, 30.0, max(0.003, 0.002 * z), 1.0)
+    est = check(navdata_tilt_pipeline.process(image, attitude, 1.0), 0.0, 0.0, z, 30.0, max(0.003, 0.002 * z), 1.0)
     assert est.timestamp == 1.0
     assert "ellipse" in est.methods
 
 
 @pytest.mark.parametrize("roll, pitch, z", [(10.0, 0.0, 1.0), (-10.0, 5.0, 3.0), (0.0, -10.0, 2.0), (7.0, 10.0, 5.0)])
-def test_tilt_is_compensated_from_the_attitude(render, default_pipeline, settings, camera, roll, pitch, z):
+def test_tilt_is_compensated_from_the_attitude(render, navdata_tilt_pipeline, settings, camera, roll, pitch, z):
     # Put the pad in view despite the tilt: the body is offset the way the tilt looks.
     x, y = -z * math.tan(math.radians(pitch)) * 0.8, z * math.tan(math.radians(roll)) * 0.8
     image, attitude = render(x, y, z, roll, pitch, yaw_deg=-40.0, seed=3)
-    check(default_pipeline.process(image, attitude, 0.0), x, y, z, -40.0, max(0.004, 0.002 * z), 1.0)
+    check(navdata_tilt_pipeline.process(image, attitude, 0.0), x, y, z, -40.0, max(0.004, 0.002 * z), 1.0)
     # The same frame read as if level is wrong by about z·tan(tilt): the tilt compensation is what fixes it.
     level = build_pipeline("default", settings.vision, settings.pad, camera).process(image, (0.0, 0.0), 0.0).estimate
     assert level is not None
@@ -109,14 +109,17 @@ def test_empty_and_uniform_frames_report_nothing(default_pipeline):
         assert default_pipeline.process(image, (0.0, 0.0), 0.0).estimate is None
 
 
-def test_estimate_is_consistent_with_its_covariance(render, default_pipeline, settings):
+def test_estimate_is_consistent_with_its_covariance(render, default_pipeline, navdata_tilt_pipeline, settings):
     image, attitude = render(0.05, 0.03, 3.0, 1.0, 2.0, yaw_deg=60.0, seed=13)
     est = default_pipeline.process(image, attitude, 0.0).estimate
     err = np.array([est.x - 0.05, est.y - 0.03, est.z - 3.0])
     assert np.all(np.abs(err) < 5 * est.std[:3])
-    # the navdata tilt's own error moves the pad's apparent place by about z·σ_tilt: x/y's std carries it
-    tilt_shift = 3.0 * math.radians(settings.vision.default.attitude_sigma_deg)
-    assert est.std[0] > 0.9 * tilt_shift and est.std[1] > 0.9 * tilt_shift
+    # A tilt error moves the pad's apparent place by about z·σ_tilt: x/y's std carries the navdata's σ, or the
+    # smaller one of its fusion with the rim's reading of the tilt, which is never below the rim's floor.
+    navdata_only = navdata_tilt_pipeline.process(image, attitude, 0.0).estimate
+    assert np.all(navdata_only.std[:2] > 0.9 * 3.0 * math.radians(settings.vision.default.attitude_sigma_deg))
+    floor_shift = 3.0 * math.radians(settings.vision.default.rim_tilt.sigma_floor_deg) / math.sqrt(2)
+    assert np.all(est.std[:2] > floor_shift) and np.all(est.std[:2] < navdata_only.std[:2])
 
 
 def test_lighting_change_is_survived_and_learned(render, default_pipeline, settings):

@@ -87,5 +87,5 @@ def test_the_tilt_priors_effect_matches_levelling_with_wrong_tilts(camera, setti
         poses.append(body_pose(sim.scale, sim.yaw, sim.tx, sim.ty, roll + d_roll, pitch + d_pitch, camera))
     spread = np.std(np.array(poses), axis=0)
     exact = solve_similarity(model, to_level_plane(pixels, camera, roll, pitch), 1e-4, np.zeros((0, 2)), settings.pad.disc_radius, 1e-4)
-    _, cov = body_pose_with_covariance(dataclasses.replace(exact, covariance=np.zeros((4, 4))), roll, pitch, sigma, camera, True, 0.0, settings.pad.disc_radius)
+    _, cov = body_pose_with_covariance(dataclasses.replace(exact, covariance=np.zeros((4, 4))), roll, pitch, np.eye(2) * sigma**2, camera, True, 0.0, settings.pad.disc_radius)
     assert np.sqrt(np.diag(cov)) == pytest.approx(spread, rel=0.08)

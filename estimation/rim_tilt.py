@@ -1,0 +1,109 @@
+"""The camera's tilt read off the rim's shape, fused with the navdata's.
+
+Levelled with the true roll and pitch, the rim is an exact circle on the level plane (see ``estimation.pose``).
+Levelled with a tilt that is off by δ, it is not: the error turns every ray, which shears the circle by about
+``|w|·δ/2`` where the pad lies ``w`` off the image centre, and bends it by ``δ·(r/h)²`` across its own size. A
+circle fitted together with δ therefore measures the tilt, 0.04–0.1° at 1–2.5 m and 0.2–0.3° at 3–6 m from a
+sharp rim: better than the navdata's 0.3°, whose error alone moves the pad by 0.5 % of the height.
+
+A rim whose edge points are not on the pad's circle (blur drags them along its direction, a rope or a foot lies
+on them, noise scatters a dusk frame's) bends the fit as readily, so a measurement is only offered when its fit
+is tight and it agrees with the navdata within its σ (:func:`fuse_tilt`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimation.camera import CameraModel
+from estimation.pose import to_level_plane
+
+_STEP_RAD = 1e-4  # finite-difference step for the rays' change with the tilt
+
+
+@dataclass(frozen=True)
+class TiltMeasurement:
+    """The tilt correction one rim shows on its own (the navdata not used)."""
+
+    correction: np.ndarray  # δroll, δpitch (rad) to add to the tilt the rim was levelled with
+    covariance: np.ndarray  # 2×2, rad²
+    rms_px: float  # the fit's rms residual
+
+
+@dataclass(frozen=True)
+class TiltFix:
+    """The tilt after fusing the rim's measurement with the navdata's: what every later step levels with."""
+
+    roll: float
+    pitch: float
+    covariance: np.ndarray  # 2×2, rad²
+    innovation_chi2: float  # the rim's tilt against the navdata's, 2 degrees of freedom
+
+
+def measure_tilt(
+    edge_px: np.ndarray,
+    camera: CameraModel,
+    roll: float,
+    pitch: float,
+    circle: np.ndarray,
+    pad_radius: float,
+    point_sigma_px: float,
+    search_sigma: float,
+    iterations: int,
+) -> TiltMeasurement | None:
+    """Fit the rim's circle and the tilt error together (Gauss–Newton from ``circle``, levelled at roll, pitch).
+
+    ``search_sigma`` (rad) only keeps the fit well posed where the rim says nothing about one direction of the
+    tilt (a short arc): far wider than the navdata's error, it is not a prior. The covariance takes the larger of
+    ``point_sigma_px`` and the fit's own rms as each point's noise. None when the fit does not converge.
+    """
+    focal = 0.5 * (camera.fx + camera.fy)
+    s, tx, ty = (float(v) for v in circle)
+    x = np.array([tx, ty, s * pad_radius, 0.0, 0.0])
+    sigma = point_sigma_px / focal
+    info = np.zeros((5, 5))
+    for _ in range(iterations):
+        w = to_level_plane(edge_px, camera, roll + x[3], pitch + x[4])
+        w_roll = to_level_plane(edge_px, camera, roll + x[3] + _STEP_RAD, pitch + x[4])
+        w_pitch = to_level_plane(edge_px, camera, roll + x[3], pitch + x[4] + _STEP_RAD)
+        d = w - x[:2]
+        dist = np.hypot(d[:, 0], d[:, 1])
+        if not np.isfinite(dist).all() or np.any(dist <= 0.0):
+            return None
+        n = d / dist[:, None]
+        jac = np.column_stack((-n, -np.ones(len(d)), np.sum(n * (w_roll - w), axis=1) / _STEP_RAD, np.sum(n * (w_pitch - w), axis=1) / _STEP_RAD))
+        info = jac.T @ jac / sigma**2
+        grad = -jac.T @ (dist - x[2]) / sigma**2
+        info[3:, 3:] += np.eye(2) / search_sigma**2
+        grad[3:] -= x[3:] / search_sigma**2
+        try:
+            x = x + np.linalg.solve(info, grad)
+        except np.linalg.LinAlgError:
+            return None
+    w = to_level_plane(edge_px, camera, roll + x[3], pitch + x[4])
+    residual = np.hypot(w[:, 0] - x[0], w[:, 1] - x[1]) - x[2]
+    rms_px = float(np.sqrt(np.mean(residual**2)) * focal)
+    if not (np.isfinite(x).all() and math.isfinite(rms_px) and x[2] > 0.0):
+        return None
+    cov = np.linalg.inv(info)[3:, 3:] * max(1.0, rms_px / point_sigma_px) ** 2
+    return TiltMeasurement(x[3:].copy(), cov, rms_px)
+
+
+def fuse_tilt(measurement: TiltMeasurement, roll: float, pitch: float, navdata_sigma: float, sigma_floor: float, gate_chi2: float) -> TiltFix | None:
+    """The navdata tilt (σ ``navdata_sigma`` per axis) and the rim's (σ at least ``sigma_floor``) fused.
+
+    None when they disagree beyond ``gate_chi2``: then one of them is wrong, and the rim is the likelier (an edge
+    off the circle bends the fit; the navdata's error is what its σ says).
+    """
+    cov_rim = measurement.covariance + np.eye(2) * sigma_floor**2
+    cov_nav = np.eye(2) * navdata_sigma**2
+    d = measurement.correction
+    chi2 = float(d @ np.linalg.solve(cov_rim + cov_nav, d))
+    if not chi2 <= gate_chi2:
+        return None
+    cov = np.linalg.inv(np.linalg.inv(cov_rim) + np.linalg.inv(cov_nav))
+    shift = cov @ np.linalg.solve(cov_rim, d)
+    return TiltFix(roll + float(shift[0]), pitch + float(shift[1]), cov, chi2)
