@@ -703,7 +703,7 @@ class DefaultPipeline:
         prm = self.params.rim_tilt
         if not prm.enabled or noisy or not disc.complete or disc.ramp_px is None or disc.ramp_px > prm.max_ramp_px:
             return None
-        measured = measure_tilt(disc.edge_px, self.camera, roll, pitch, disc.params, self.pad.disc_radius, self.params.edge_sigma_px, math.radians(prm.search_sigma_deg), prm.iterations)
+        measured = measure_tilt(disc.edge_px, self.camera, roll, pitch, disc.params, self.pad.disc_radius, self.params.edge_sigma_px, prm)
         if measured is None or measured.rms_px > prm.max_rms_px:
             return None  # edge points off any circle (a rope or a foot on the rim): their shape is not the tilt's
         return fuse_tilt(measured, roll, pitch, navdata_sigma, math.radians(prm.sigma_floor_deg), prm.gate_chi2)

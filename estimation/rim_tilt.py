@@ -20,6 +20,7 @@ import numpy as np
 
 from estimation.camera import CameraModel
 from estimation.pose import to_level_plane
+from estimation.vision_settings import RimTiltSettings
 
 _STEP_RAD = 1e-4  # finite-difference step for the rays' change with the tilt
 
@@ -51,19 +52,44 @@ def measure_tilt(
     circle: np.ndarray,
     pad_radius: float,
     point_sigma_px: float,
-    search_sigma: float,
-    iterations: int,
+    settings: RimTiltSettings,
 ) -> TiltMeasurement | None:
-    """Fit the rim's circle and the tilt error together (Gauss–Newton from ``circle``, levelled at roll, pitch).
+    """Fit the rim's circle and the tilt error together, levelled at (roll, pitch) and started from ``circle``.
 
-    ``search_sigma`` (rad) only keeps the fit well posed where the rim says nothing about one direction of the
-    tilt (a short arc): far wider than the navdata's error, it is not a prior. The covariance takes the larger of
-    ``point_sigma_px`` and the fit's own rms as each point's noise. None when the fit does not converge.
+    Points off the fit beyond ``settings.outlier_mad`` of the residuals' spread (a rope's or a foot's edge on the
+    rim) are dropped and the fit repeated, twice at most; None when more than ``settings.max_dropped`` of the
+    points go, or the fit does not converge.
     """
     focal = 0.5 * (camera.fx + camera.fy)
     s, tx, ty = (float(v) for v in circle)
     x = np.array([tx, ty, s * pad_radius, 0.0, 0.0])
-    sigma = point_sigma_px / focal
+    points = edge_px
+    for _ in range(3):
+        fitted = _fit(points, camera, roll, pitch, x, point_sigma_px / focal, math.radians(settings.search_sigma_deg), settings.iterations)
+        if fitted is None:
+            return None
+        x, info, residual_px = fitted
+        spread = 1.4826 * float(np.median(np.abs(residual_px - np.median(residual_px))))
+        keep = np.abs(residual_px) <= max(settings.outlier_min_px, settings.outlier_mad * spread)
+        if keep.all():
+            break
+        points = points[keep]
+        if len(points) < (1.0 - settings.max_dropped) * len(edge_px):
+            return None
+    rms_px = float(np.sqrt(np.mean(residual_px**2)))
+    cov = np.linalg.inv(info)[3:, 3:] * max(1.0, rms_px / point_sigma_px) ** 2
+    return TiltMeasurement(x[3:].copy(), cov, rms_px)
+
+
+def _fit(
+    edge_px: np.ndarray, camera: CameraModel, roll: float, pitch: float, x: np.ndarray, sigma: float, search_sigma: float, iterations: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Gauss–Newton on x = (tx, ty, radius, δroll, δpitch), each point's noise ``sigma`` (level-plane units).
+
+    ``search_sigma`` (rad) only keeps the fit well posed where the rim says nothing about one direction of the
+    tilt (a short arc): far wider than the navdata's error, it is not a prior. Returns the state, its information
+    matrix and the residuals in px, or None when the fit does not converge.
+    """
     info = np.zeros((5, 5))
     for _ in range(iterations):
         w = to_level_plane(edge_px, camera, roll + x[3], pitch + x[4])
@@ -84,12 +110,10 @@ def measure_tilt(
         except np.linalg.LinAlgError:
             return None
     w = to_level_plane(edge_px, camera, roll + x[3], pitch + x[4])
-    residual = np.hypot(w[:, 0] - x[0], w[:, 1] - x[1]) - x[2]
-    rms_px = float(np.sqrt(np.mean(residual**2)) * focal)
-    if not (np.isfinite(x).all() and math.isfinite(rms_px) and x[2] > 0.0):
+    residual_px = (np.hypot(w[:, 0] - x[0], w[:, 1] - x[1]) - x[2]) * (0.5 * (camera.fx + camera.fy))
+    if not (np.isfinite(x).all() and np.isfinite(residual_px).all() and x[2] > 0.0):
         return None
-    cov = np.linalg.inv(info)[3:, 3:] * max(1.0, rms_px / point_sigma_px) ** 2
-    return TiltMeasurement(x[3:].copy(), cov, rms_px)
+    return x, info, residual_px
 
 
 def fuse_tilt(measurement: TiltMeasurement, roll: float, pitch: float, navdata_sigma: float, sigma_floor: float, gate_chi2: float) -> TiltFix | None:

@@ -60,6 +60,9 @@ class RimTiltSettings(BaseModel):
     max_rms_px: float = Field(gt=0, description="px; ...and whose circle-and-tilt fit leaves at most this rms residual")
     sigma_floor_deg: float = Field(ge=0, description="no rim shows the tilt better than this (adds in quadrature)")
     gate_chi2: float = Field(gt=0, description="the rim's tilt and the navdata's must agree within this χ² (2 degrees of freedom), or the navdata's stands alone")
+    outlier_mad: float = Field(gt=0, description="rim points off the circle-and-tilt fit by more than this many of its residuals' spreads are dropped and the fit repeated")
+    outlier_min_px: float = Field(gt=0, description="px; ...but never those within this")
+    max_dropped: float = Field(ge=0, lt=1, description="a rim that loses more than this share of its points so shows no tilt")
     search_sigma_deg: float = Field(gt=0, description="keeps the fit well posed where a short arc shows one direction of the tilt only; far wider than the navdata's error")
     iterations: int = Field(ge=1, le=10, description="Gauss–Newton steps from the circle fitted at the navdata's tilt")
 

@@ -28,12 +28,32 @@ def test_exact_rim_points_give_back_the_tilt_error(settings, camera):
     from estimation.pose import fit_circle, to_level_plane
 
     start, _ = fit_circle(to_level_plane(pixels, camera, wrong_roll, wrong_pitch), r)
-    measured = measure_tilt(pixels, camera, wrong_roll, wrong_pitch, start, r, settings.vision.default.edge_sigma_px, math.radians(5.0), 3)
+    measured = measure_tilt(pixels, camera, wrong_roll, wrong_pitch, start, r, settings.vision.default.edge_sigma_px, settings.vision.default.rim_tilt)
     assert measured is not None
     assert np.allclose(np.degrees(measured.correction), [-0.5, 0.4], atol=0.01)
     assert measured.rms_px < 0.01
     # 0.15 px per point over 240 points: a few hundredths of a degree at this height and place.
     assert np.all(np.degrees(np.sqrt(np.diag(measured.covariance))) < 0.1)
+
+
+def test_points_a_rope_moves_off_the_rim_are_dropped_from_the_tilt(settings, camera):
+    """Twelve neighbouring points of the exact rim 1.5 px outward (a rope's edge across it): left in, they bend the
+    fit as a tilt would; dropped, the tilt error is found again."""
+    from estimation.pose import fit_circle, to_level_plane
+
+    r = settings.pad.disc_radius
+    roll, pitch = math.radians(-2.0), math.radians(4.0)
+    pixels = _rim_pixels(camera, r, (-0.4, 0.5, 1.8), roll, pitch)
+    centre = pixels.mean(axis=0)
+    out = (pixels[30:42] - centre) / np.linalg.norm(pixels[30:42] - centre, axis=1)[:, None]
+    pixels[30:42] += 1.5 * out
+    wrong_roll, wrong_pitch = roll - math.radians(0.4), pitch + math.radians(0.3)
+    start, _ = fit_circle(to_level_plane(pixels, camera, wrong_roll, wrong_pitch), r)
+    tilt = settings.vision.default.rim_tilt
+    kept_in = measure_tilt(pixels, camera, wrong_roll, wrong_pitch, start, r, settings.vision.default.edge_sigma_px, tilt.model_copy(update={"outlier_mad": 1e3, "outlier_min_px": 1e3}))
+    dropped = measure_tilt(pixels, camera, wrong_roll, wrong_pitch, start, r, settings.vision.default.edge_sigma_px, tilt)
+    assert np.abs(np.degrees(kept_in.correction) - [0.4, -0.3]).max() > 0.05
+    assert np.allclose(np.degrees(dropped.correction), [0.4, -0.3], atol=0.01)
 
 
 def test_a_rim_tilt_that_disagrees_with_the_navdata_is_not_fused():
