@@ -675,7 +675,8 @@ class DefaultPipeline:
         rim_points = len(edge_px)
         if refit is not None:
             params, edge_px, edge_w, ramp_px, rim_points = refit
-            edge_bias_px = prm.edge_bias_px
+            # A sharp step is found where it is; one that blur or compression widened, only to within a share of it.
+            edge_bias_px = prm.sharp_rim_edge_bias_px if ramp_px <= prm.sharp_rim_max_ramp_px else prm.edge_bias_px
         radius_px = params[0] * self.pad.disc_radius * self.focal
         if rms_px > max_rms_px or not (0.02 < params[0] < 20.0):
             return None
@@ -701,7 +702,7 @@ class DefaultPipeline:
         every noise draw (0.42 m up, tilted 8°: 2.2–3.1° for 0.8°).
         """
         prm = self.params.rim_tilt
-        if not prm.enabled or noisy or not disc.complete or disc.ramp_px is None or disc.ramp_px > prm.max_ramp_px:
+        if not prm.enabled or noisy or not disc.complete or disc.ramp_px is None or disc.ramp_px > self.params.sharp_rim_max_ramp_px:
             return None
         measured = measure_tilt(disc.edge_px, self.camera, roll, pitch, disc.params, self.pad.disc_radius, self.params.edge_sigma_px, prm)
         if measured is None or measured.rms_px > prm.max_rms_px:

@@ -56,8 +56,7 @@ class RimTiltSettings(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     enabled: bool
-    max_ramp_px: float = Field(gt=0, description="px; only a rim whose brightness step is at most this wide (75 % to 25 %) shows the tilt: a blurred one's points wander along the blur")
-    max_rms_px: float = Field(gt=0, description="px; ...and whose circle-and-tilt fit leaves at most this rms residual")
+    max_rms_px: float = Field(gt=0, description="px; only a sharp rim (sharp_rim_max_ramp_px) whose circle-and-tilt fit leaves at most this rms residual shows the tilt")
     sigma_floor_deg: float = Field(ge=0, description="no rim shows the tilt better than this (adds in quadrature)")
     gate_chi2: float = Field(gt=0, description="the rim's tilt and the navdata's must agree within this χ² (2 degrees of freedom), or the navdata's stands alone")
     outlier_mad: float = Field(gt=0, description="rim points off the circle-and-tilt fit by more than this many of its residuals' spreads are dropped and the fit repeated")
@@ -93,6 +92,8 @@ class DefaultVisionSettings(BaseModel):
     scale_sigma_rel: float = Field(ge=0, lt=1, description="relative error of the pad's apparent size that every fix shares, however many pixels it rests on")
     brightness_rim_scale_sigma_rel: float = Field(ge=0, lt=1, description="the same for a fix whose rim was read on the brightness step")
     edge_bias_px: float = Field(ge=0, description="px; the localisation error all of a frame's edges and corners share (blur, compression), which many points do not average out")
+    sharp_rim_max_ramp_px: float = Field(gt=0, description="px; a rim whose brightness step is at most this wide (75 % to 25 %) is sharp: it shows the tilt (a blurred one's points wander along the blur) and shares sharp_rim_edge_bias_px")
+    sharp_rim_edge_bias_px: float = Field(ge=0, description="px; edge_bias_px for a sharp rim read on the brightness step")
     colour_edge_bias_px: float = Field(ge=0, description="px; the same for a rim found on the colour edge alone (the brightness refit failed or disagreed)")
     luma_refit_min_contrast_dn: float = Field(gt=0, le=255, description="8-bit DN; a rim point's brightness step must be at least this for the brightness refit to use it")
     dim_noisy_luma_refit_min_contrast_dn: float = Field(gt=0, le=255, description="8-bit DN; the same in a noisy (brightened) frame")

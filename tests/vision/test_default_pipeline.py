@@ -460,19 +460,24 @@ def test_the_h_alone_is_not_trusted_where_its_legs_are_narrower_than_the_corner_
 def test_a_rim_on_the_colour_edge_alone_carries_the_colour_edges_larger_shared_error(default_pipeline, settings):
     """Colour is carried at half resolution, so where the brightness step does not confirm the rim (here the green is
     as bright as the deck) the rim rests on the colour edge alone and its shared error is the colour edge's: 27 of
-    the 28 heights beyond 2.5σ in the calibration probes (seeds 2–5) were such fixes."""
+    the 28 heights beyond 2.5σ in the calibration probes (seeds 2–5) were such fixes. A sharp brightness step shares
+    less than one that blur widened."""
     profile = settings.vision.hsv_profiles["sim"].green
     prm = settings.vision.default
-    assert prm.colour_edge_bias_px > prm.edge_bias_px
+    assert prm.colour_edge_bias_px > prm.edge_bias_px > prm.sharp_rim_edge_bias_px
     found = {}
-    for name, green_bgr, deck in (("darker", (0, 100, 0), 120), ("as bright", (0, 140, 0), 82)):
+    for name, green_bgr, deck, blur_px in (("darker", (0, 100, 0), 120, 0), ("darker, blurred", (0, 100, 0), 120, 5), ("as bright", (0, 140, 0), 82, 0)):
         image = np.full((360, 640, 3), deck, np.uint8)
         cv2.circle(image, (320, 180), 40, green_bgr, -1, cv2.LINE_AA)
+        if blur_px:
+            image = cv2.blur(image, (blur_px, blur_px))
         gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         disc = default_pipeline._find_disc(image, gray, segment(to_hsv(image), profile), 0.0, 0.0)
         assert disc is not None and disc.radius_px == pytest.approx(40.0, abs=1.0), name
         found[name] = disc
-    assert found["darker"].edge_bias_px == prm.edge_bias_px
+    assert found["darker"].ramp_px <= prm.sharp_rim_max_ramp_px < found["darker, blurred"].ramp_px
+    assert found["darker"].edge_bias_px == prm.sharp_rim_edge_bias_px
+    assert found["darker, blurred"].edge_bias_px == prm.edge_bias_px
     assert found["as bright"].edge_bias_px == prm.colour_edge_bias_px
     sim = {name: default_pipeline._circle_similarity(disc) for name, disc in found.items()}
     assert sim["as bright"].covariance[0, 0] > sim["darker"].covariance[0, 0]
