@@ -2,9 +2,10 @@
 
 Levelled with the true roll and pitch, the rim is an exact circle on the level plane (see ``estimation.pose``).
 Levelled with a tilt that is off by δ, it is not: the error turns every ray, which shears the circle by about
-``|w|·δ/2`` where the pad lies ``w`` off the image centre, and bends it by ``δ·(r/h)²`` across its own size. A
-circle fitted together with δ therefore measures the tilt, 0.04–0.1° at 1–2.5 m and 0.2–0.3° at 3–6 m from a
-sharp rim: better than the navdata's 0.3°, whose error alone moves the pad by 0.5 % of the height.
+``|w|·δ/2`` where the pad lies ``w`` off the image centre (at the centre a tilt moves it like a shift, to first
+order). A circle fitted together with δ therefore measures the tilt: on clean renders of a sharp rim off the
+centre to 0.03–0.07° at 1–2 m and 0.1–0.25° at 3–5 m, better than the navdata's 0.3°, whose error alone moves the
+pad by 0.5 % of the height; at the centre only to 0.2–1.1° 2–5 m up.
 
 A rim whose edge points are not on the pad's circle (blur drags them along its direction, a rope or a foot lies
 on them, noise scatters a dusk frame's) bends the fit as readily, so a measurement is only offered when its fit
