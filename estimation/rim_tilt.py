@@ -87,8 +87,8 @@ def _fit(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Gauss–Newton on x = (tx, ty, radius, δroll, δpitch), each point's noise ``sigma`` (level-plane units).
 
-    ``search_sigma`` (rad) only keeps the fit well posed where the rim says nothing about one direction of the
-    tilt (a short arc): far wider than the navdata's error, it is not a prior. Returns the state, its information
+    ``search_sigma`` (rad) only keeps the fit well posed where the rim says little about one direction of the tilt
+    (at the image's centre): far wider than the navdata's error, it is not a prior. Returns the state, its information
     matrix and the residuals in px, or None when the fit does not converge.
     """
     info = np.zeros((5, 5))

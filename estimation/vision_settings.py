@@ -62,7 +62,7 @@ class RimTiltSettings(BaseModel):
     outlier_mad: float = Field(gt=0, description="rim points off the circle-and-tilt fit by more than this many of its residuals' spreads are dropped and the fit repeated")
     outlier_min_px: float = Field(gt=0, description="px; ...but never those within this")
     max_dropped: float = Field(ge=0, lt=1, description="a rim that loses more than this share of its points so shows no tilt")
-    search_sigma_deg: float = Field(gt=0, description="keeps the fit well posed where a short arc shows one direction of the tilt only; far wider than the navdata's error")
+    search_sigma_deg: float = Field(gt=0, description="keeps the fit well posed where the rim shows little of one direction of the tilt (at the image's centre); far wider than the navdata's error")
     iterations: int = Field(ge=1, le=10, description="Gauss–Newton steps from the circle fitted at the navdata's tilt")
 
 
