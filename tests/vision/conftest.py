@@ -50,6 +50,14 @@ def navdata_tilt_pipeline(settings, camera):
 
 
 @pytest.fixture()
+def rim_tilt_pipeline(settings, camera):
+    """The default pipeline with the tilt read off the rim and fused with the navdata's (off by default)."""
+    default = settings.vision.default
+    vision = settings.vision.model_copy(update={"default": default.model_copy(update={"rim_tilt": default.rim_tilt.model_copy(update={"enabled": True})})})
+    return build_pipeline("default", vision, settings.pad, camera)
+
+
+@pytest.fixture()
 def thesis_pipeline(settings, camera):
     return build_pipeline("thesis", settings.vision, settings.pad, camera)
 

@@ -109,9 +109,9 @@ def test_empty_and_uniform_frames_report_nothing(default_pipeline):
         assert default_pipeline.process(image, (0.0, 0.0), 0.0).estimate is None
 
 
-def test_estimate_is_consistent_with_its_covariance(render, default_pipeline, navdata_tilt_pipeline, settings):
+def test_estimate_is_consistent_with_its_covariance(render, rim_tilt_pipeline, navdata_tilt_pipeline, settings):
     image, attitude = render(0.05, 0.03, 3.0, 1.0, 2.0, yaw_deg=60.0, seed=13)
-    est = default_pipeline.process(image, attitude, 0.0).estimate
+    est = rim_tilt_pipeline.process(image, attitude, 0.0).estimate
     err = np.array([est.x - 0.05, est.y - 0.03, est.z - 3.0])
     assert np.all(np.abs(err) < 5 * est.std[:3])
     # A tilt error moves the pad's apparent place by about z·σ_tilt: x/y's std carries the navdata's σ, or the

@@ -68,13 +68,13 @@ def test_a_rim_tilt_that_disagrees_with_the_navdata_is_not_fused():
     assert fuse_tilt(disagreeing, 0.1, -0.05, navdata_sigma, math.radians(0.1), 9.21) is None
 
 
-def test_a_sharp_rim_corrects_the_navdatas_tilt_error(render, default_pipeline, navdata_tilt_pipeline):
+def test_a_sharp_rim_corrects_the_navdatas_tilt_error(render, rim_tilt_pipeline, navdata_tilt_pipeline):
     """2.2 m up, the pad off-centre, JPEG, the navdata 0.6° and -0.5° off (2.5 cm on the deck): the rim's reading
     of the tilt takes most of that error out, and the σ it claims still covers what is left."""
     x, y, z = 0.6, -0.45, 2.2
     image, (roll, pitch) = render(x, y, z, 4.0, -3.0, yaw_deg=25.0, seed=21)
     navdata = (roll + math.radians(0.6), pitch - math.radians(0.5))
-    fused = default_pipeline.process(jpeg(image, 85), navdata, 0.0).estimate
+    fused = rim_tilt_pipeline.process(jpeg(image, 85), navdata, 0.0).estimate
     alone = navdata_tilt_pipeline.process(jpeg(image, 85), navdata, 0.0).estimate
     err_fused, err_alone = math.hypot(fused.x - x, fused.y - y), math.hypot(alone.x - x, alone.y - y)
     assert err_alone > 0.015
@@ -83,11 +83,11 @@ def test_a_sharp_rim_corrects_the_navdatas_tilt_error(render, default_pipeline, 
     assert np.all(fused.std[:2] < 0.7 * alone.std[:2])
 
 
-def test_a_blurred_rim_leaves_the_tilt_to_the_navdata(render, default_pipeline, navdata_tilt_pipeline):
+def test_a_blurred_rim_leaves_the_tilt_to_the_navdata(render, rim_tilt_pipeline, navdata_tilt_pipeline):
     """Motion blur drags the rim's points along it and shears the circle as a tilt would: its shape is not read."""
     image, (roll, pitch) = render(0.6, -0.45, 2.2, 4.0, -3.0, yaw_deg=25.0, seed=22, effects=CameraEffects(blur_px=(7.0, 2.0)))
     navdata = (roll + math.radians(0.6), pitch - math.radians(0.5))
-    fused = default_pipeline.process(image, navdata, 0.0).estimate
+    fused = rim_tilt_pipeline.process(image, navdata, 0.0).estimate
     alone = navdata_tilt_pipeline.process(image, navdata, 0.0).estimate
     assert fused is not None and alone is not None
     assert (fused.x, fused.y, fused.z) == (alone.x, alone.y, alone.z)
