@@ -34,6 +34,7 @@ _MIN_PART_PX = 3.0  # narrower parts blur into the green: not judged
 _BORDER_PX = 2.0
 _MIN_VISIBLE = 0.6  # share of the arrow's samples that must be in view to judge it
 _MIN_VISIBLE_LONG = 0.3  # the same for the ring and the H, long parts whose every sample sees the same colour
+_MIN_VISIBLE_CALIBRATION = 0.15  # the ring's share in view that may still say what orange looks like in this frame's light (4 of its 24 samples)
 _ONE_SIDED_FOUND = 0.65  # share of the expected contrast that finds the arrow when its twin's place is not judged (else 0.5)
 _BRIGHTER_THAN_ORANGE = 2.5  # beyond this many times the expected contrast it is white or glare (correct arrows ≤ 1.7)
 _BLUER_THAN_ORANGE = 0.6  # blue step per brightness step over the green beyond this: white or a pale rope (≈ 1.3), not
@@ -243,7 +244,9 @@ def part_contrast(
         return step / red_spread if step >= 0.5 * (255.0 - red_level) else None
 
     ring_rel = None
-    if samples.widths["ring"] * px_per_m >= _MIN_PART_PX and mean(ins[1]) >= _MIN_VISIBLE_LONG:
+    # Judging the ring wants much of it in view; saying how bright orange is here wants a few of its samples: 0.5 m up
+    # with the pad at the view's edge, 7 of 24 were in view and the arrow, 1.7 times the green, was judged by nothing.
+    if samples.widths["ring"] * px_per_m >= _MIN_PART_PX and mean(ins[1]) >= _MIN_VISIBLE_CALIBRATION:
         ring_rel = (median(vals[1][ins[1]]) - level) / max(level, 8.0)
     arrow_resolvable = samples.widths["arrow"] * px_per_m >= _MIN_PART_PX
     ring, h = judged(1, samples.widths["ring"], _MIN_VISIBLE_LONG), judged(2, samples.widths["h"], _MIN_VISIBLE_LONG)
