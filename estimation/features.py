@@ -264,16 +264,9 @@ def refine_edge_points(
     np.add(points[:, 0:1], normals[:, 0:1] * offsets, out=xs, casting="same_kind")
     np.add(points[:, 1:2], normals[:, 1:2] * offsets, out=ys, casting="same_kind")
     prof = cv2.remap(scalar, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-    inside = 0.5 * (prof[:, 0] + prof[:, 1])  # the mean of two samples, without np.mean's overhead
-    outside = 0.5 * (prof[:, -2] + prof[:, -1])
-    contrast = inside - outside
-    offset, n_changes = _first_drop_below(prof, 0.5 * (inside + outside), offsets, step_px)
-    good = (n_changes == 1) & (contrast > min_contrast) & np.isfinite(offset)
+    offset, good, outside, contrast = _step_crossings(prof, offsets, step_px, min_contrast)
     refined = points + normals * offset[:, None]
-    width = None
-    if ramp:
-        low, high = (outside + 0.25 * contrast)[good], (outside + 0.75 * contrast)[good]
-        width = _first_drop_below(prof[good], low, offsets, step_px)[0] - _first_drop_below(prof[good], high, offsets, step_px)[0]
+    width = _ramp_widths(prof, good, outside, contrast, offsets, step_px) if ramp else None
     return EdgeProfile(refined[good], contrast[good], np.flatnonzero(good) if kept else None, width)
 
 
@@ -309,16 +302,28 @@ def refine_pooled_edge_points(
         ys = (centre[..., 1:2] + nrm[..., 1:2] * offsets).reshape(runs * pool, -1).astype(np.float32)
         prof = cv2.remap(scalar, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
         prof = prof.reshape(runs, pool, -1).mean(axis=1)
-        inside = 0.5 * (prof[:, 0] + prof[:, 1])
-        outside = 0.5 * (prof[:, -2] + prof[:, -1])
-        contrast = inside - outside
-        offset, n_changes = _first_drop_below(prof, 0.5 * (inside + outside), offsets, step_px)
-        good &= (n_changes == 1) & (contrast > min_contrast) & np.isfinite(offset)
+        offset, clear, outside, contrast = _step_crossings(prof, offsets, step_px, min_contrast)
+        good &= clear
         shift = shift + np.where(good, offset, 0.0)
-    low, high = (outside + 0.25 * contrast)[good], (outside + 0.75 * contrast)[good]
-    width = _first_drop_below(prof[good], low, offsets, step_px)[0] - _first_drop_below(prof[good], high, offsets, step_px)[0]
+    width = _ramp_widths(prof, good, outside, contrast, offsets, step_px)
     refined = (pts + nrm * shift[:, None, None]).mean(axis=1)
     return EdgeProfile(refined[good], contrast[good], np.flatnonzero(good), width)
+
+
+def _step_crossings(prof: np.ndarray, offsets: np.ndarray, step_px: float, min_contrast: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per profile (inside first): where it crosses half-way between its end plateaus, whether that is one clear step
+    (a single crossing, contrast above ``min_contrast``), its outside level and its contrast."""
+    inside = 0.5 * (prof[:, 0] + prof[:, 1])  # the mean of two samples, without np.mean's overhead
+    outside = 0.5 * (prof[:, -2] + prof[:, -1])
+    contrast = inside - outside
+    offset, n_changes = _first_drop_below(prof, 0.5 * (inside + outside), offsets, step_px)
+    return offset, (n_changes == 1) & (contrast > min_contrast) & np.isfinite(offset), outside, contrast
+
+
+def _ramp_widths(prof: np.ndarray, good: np.ndarray, outside: np.ndarray, contrast: np.ndarray, offsets: np.ndarray, step_px: float) -> np.ndarray:
+    """The good profiles' ramp widths: px from their 75 % to their 25 % level."""
+    low, high = (outside + 0.25 * contrast)[good], (outside + 0.75 * contrast)[good]
+    return _first_drop_below(prof[good], low, offsets, step_px)[0] - _first_drop_below(prof[good], high, offsets, step_px)[0]
 
 
 def _first_drop_below(prof: np.ndarray, level: np.ndarray, offsets: np.ndarray, step_px: float) -> tuple[np.ndarray, np.ndarray]:
