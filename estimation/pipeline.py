@@ -161,6 +161,7 @@ class _Disc:
     complete: bool
     edge_bias_px: float  # the error its rim points share: larger where the brightness refit failed (colour edge alone)
     ramp_px: float | None  # the rim's brightness step, median width from 75 % to 25 % (px); None on the colour edge alone
+    sharp: bool  # read on a brightness step no wider than sharp_rim_max_ramp_px
     rim_points: int  # the rim points it rests on (each of a pooled profile's points counted)
 
 
@@ -671,12 +672,13 @@ class DefaultPipeline:
             # brightness rim, and its colour-edge heights were 3–4 times as far off): read on pooled profiles.
             refit = self._luma_refit(gray, (x0, y0, x1, y1), edge_px, edge_w, params, roll, pitch, prm.dim_noisy_pooled_refit_min_contrast_dn, prm.dim_noisy_refit_pool, prm.dim_noisy_refit_size_tolerance_px)
         edge_bias_px = prm.colour_edge_bias_px
-        ramp_px = None
+        ramp_px, sharp = None, False
         rim_points = len(edge_px)
         if refit is not None:
             params, edge_px, edge_w, ramp_px, rim_points = refit
+            sharp = ramp_px <= prm.sharp_rim_max_ramp_px
             # A sharp step is found where it is; one that blur or compression widened, only to within a share of it.
-            edge_bias_px = prm.sharp_rim_edge_bias_px if ramp_px <= prm.sharp_rim_max_ramp_px else prm.edge_bias_px
+            edge_bias_px = prm.sharp_rim_edge_bias_px if sharp else prm.edge_bias_px
         radius_px = params[0] * self.pad.disc_radius * self.focal
         if rms_px > max_rms_px or not (0.02 < params[0] < 20.0):
             return None
@@ -691,7 +693,7 @@ class DefaultPipeline:
         tolerance = prm.green_tolerance_px / self.focal + prm.green_tolerance_rel * params[0] * self.pad.disc_radius
         if border_inside(_green_near(green, params, self.pad.disc_radius, self.camera, roll, pitch), params, self.pad.disc_radius, tolerance) < prm.min_green_inside:
             return None
-        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, bool(keep.all()), edge_bias_px, ramp_px, rim_points)
+        return _Disc(params, edge_px, edge_w, rms_px, radius_px, region, bool(keep.all()), edge_bias_px, ramp_px, sharp, rim_points)
 
     def _rim_tilt(self, disc: _Disc, roll: float, pitch: float, navdata_sigma: float, noisy: bool) -> TiltFix | None:
         """The tilt the rim's shape and the navdata agree on, or None where the rim cannot be trusted to show it.
@@ -702,7 +704,7 @@ class DefaultPipeline:
         every noise draw (0.42 m up, tilted 8°: 2.2–3.1° for 0.8°).
         """
         prm = self.params.rim_tilt
-        if not prm.enabled or noisy or not disc.complete or disc.ramp_px is None or disc.ramp_px > self.params.sharp_rim_max_ramp_px:
+        if not prm.enabled or noisy or not disc.complete or not disc.sharp:
             return None
         measured = measure_tilt(disc.edge_px, self.camera, roll, pitch, disc.params, self.pad.disc_radius, self.params.edge_sigma_px, prm)
         if measured is None or measured.rms_px > prm.max_rms_px:

@@ -42,7 +42,6 @@ class TiltFix:
     roll: float
     pitch: float
     covariance: np.ndarray  # 2×2, rad²
-    innovation_chi2: float  # the rim's tilt against the navdata's, 2 degrees of freedom
 
 
 def measure_tilt(
@@ -66,7 +65,7 @@ def measure_tilt(
     x = np.array([tx, ty, s * pad_radius, 0.0, 0.0])
     points = edge_px
     for _ in range(3):
-        fitted = _fit(points, camera, roll, pitch, x, point_sigma_px / focal, math.radians(settings.search_sigma_deg), settings.iterations)
+        fitted = _fit(points, camera, roll, pitch, x, focal, point_sigma_px, math.radians(settings.search_sigma_deg), settings.iterations)
         if fitted is None:
             return None
         x, info, residual_px = fitted
@@ -83,14 +82,15 @@ def measure_tilt(
 
 
 def _fit(
-    edge_px: np.ndarray, camera: CameraModel, roll: float, pitch: float, x: np.ndarray, sigma: float, search_sigma: float, iterations: int
+    edge_px: np.ndarray, camera: CameraModel, roll: float, pitch: float, x: np.ndarray, focal: float, point_sigma_px: float, search_sigma: float, iterations: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Gauss–Newton on x = (tx, ty, radius, δroll, δpitch), each point's noise ``sigma`` (level-plane units).
+    """Gauss–Newton on x = (tx, ty, radius, δroll, δpitch), each point's noise ``point_sigma_px``.
 
     ``search_sigma`` (rad) only keeps the fit well posed where the rim says little about one direction of the tilt
     (at the image's centre): far wider than the navdata's error, it is not a prior. Returns the state, its information
     matrix and the residuals in px, or None when the fit does not converge.
     """
+    sigma = point_sigma_px / focal  # on the level plane
     info = np.zeros((5, 5))
     for _ in range(iterations):
         w = to_level_plane(edge_px, camera, roll + x[3], pitch + x[4])
@@ -111,7 +111,7 @@ def _fit(
         except np.linalg.LinAlgError:
             return None
     w = to_level_plane(edge_px, camera, roll + x[3], pitch + x[4])
-    residual_px = (np.hypot(w[:, 0] - x[0], w[:, 1] - x[1]) - x[2]) * (0.5 * (camera.fx + camera.fy))
+    residual_px = (np.hypot(w[:, 0] - x[0], w[:, 1] - x[1]) - x[2]) * focal
     if not (np.isfinite(x).all() and np.isfinite(residual_px).all() and x[2] > 0.0):
         return None
     return x, info, residual_px
@@ -131,4 +131,4 @@ def fuse_tilt(measurement: TiltMeasurement, roll: float, pitch: float, navdata_s
         return None
     cov = np.linalg.inv(np.linalg.inv(cov_rim) + np.linalg.inv(cov_nav))
     shift = cov @ np.linalg.solve(cov_rim, d)
-    return TiltFix(roll + float(shift[0]), pitch + float(shift[1]), cov, chi2)
+    return TiltFix(roll + float(shift[0]), pitch + float(shift[1]), cov)
