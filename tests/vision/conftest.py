@@ -40,21 +40,24 @@ def default_pipeline(settings, camera):
     return build_pipeline("default", settings.vision, settings.pad, camera)
 
 
+def _default_pipeline_with_rim_tilt(settings, camera, enabled: bool):  # noqa: ANN001, ANN202
+    default = settings.vision.default
+    rim_tilt = default.rim_tilt.model_copy(update={"enabled": enabled})
+    vision = settings.vision.model_copy(update={"default": default.model_copy(update={"rim_tilt": rim_tilt})})
+    return build_pipeline("default", vision, settings.pad, camera)
+
+
 @pytest.fixture()
 def navdata_tilt_pipeline(settings, camera):
     """The default pipeline levelling with the navdata's tilt alone: given the tilt exactly, the rest of its geometry
-    is pinned (the rim's own reading of the tilt, fused in by default, is as noisy as its σ says)."""
-    default = settings.vision.default
-    vision = settings.vision.model_copy(update={"default": default.model_copy(update={"rim_tilt": default.rim_tilt.model_copy(update={"enabled": False})})})
-    return build_pipeline("default", vision, settings.pad, camera)
+    is pinned (the rim's own reading of the tilt, when it is fused in, is as noisy as its σ says)."""
+    return _default_pipeline_with_rim_tilt(settings, camera, False)
 
 
 @pytest.fixture()
 def rim_tilt_pipeline(settings, camera):
     """The default pipeline with the tilt read off the rim and fused with the navdata's (off by default)."""
-    default = settings.vision.default
-    vision = settings.vision.model_copy(update={"default": default.model_copy(update={"rim_tilt": default.rim_tilt.model_copy(update={"enabled": True})})})
-    return build_pipeline("default", vision, settings.pad, camera)
+    return _default_pipeline_with_rim_tilt(settings, camera, True)
 
 
 @pytest.fixture()
